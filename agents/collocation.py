@@ -1,0 +1,60 @@
+"""Hermite–Simpson direct collocation (paper eq. 3–9, SPEC §5), as pure functions.
+
+States are cubic Hermite polynomials between equally spaced nodes, controls are linear.
+The same formulas serve the NLP (CasADi symbols) and plan evaluation (NumPy), so a peer
+reconstructs exactly the trajectory the sender optimised.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+Rhs = Callable[[Any, Any], Any]
+
+
+def midpoint_state(x_i: Any, x_j: Any, f_i: Any, f_j: Any, seg_s: float) -> Any:
+    """x_c = (x_i + x_j)/2 + (T/8)(f_i - f_j)   (paper eq. 4)."""
+    return 0.5 * (x_i + x_j) + (seg_s / 8.0) * (f_i - f_j)
+
+
+def midpoint_control(u_i: Any, u_j: Any) -> Any:
+    """u_c = (u_i + u_j)/2   (paper eq. 5)."""
+    return 0.5 * (u_i + u_j)
+
+
+def midpoint_slope(x_i: Any, x_j: Any, f_i: Any, f_j: Any, seg_s: float) -> Any:
+    """ẋ_c = -(3/(2T))(x_i - x_j) - (f_i + f_j)/4   (paper eq. 7)."""
+    return -(3.0 / (2.0 * seg_s)) * (x_i - x_j) - 0.25 * (f_i + f_j)
+
+
+def segment_defect(rhs: Rhs, x_i: Any, x_j: Any, u_i: Any, u_j: Any, seg_s: float) -> Any:
+    """d = f(x_c, u_c) - ẋ_c   (paper eq. 6); zero when the cubic satisfies the dynamics."""
+    f_i, f_j = rhs(x_i, u_i), rhs(x_j, u_j)
+    x_c = midpoint_state(x_i, x_j, f_i, f_j, seg_s)
+    u_c = midpoint_control(u_i, u_j)
+    return rhs(x_c, u_c) - midpoint_slope(x_i, x_j, f_i, f_j, seg_s)
+
+
+def simpson_weights(n_segments: int, seg_s: float) -> np.ndarray:
+    """Weights over the interleaved grid node, mid, node, …, node (2n+1 points).
+
+    Simpson's rule per segment, T/6 (L_i + 4 L_c + L_j), consistent with the cubic
+    states and the midpoint collocation.
+    """
+    w = np.zeros(2 * n_segments + 1)
+    for k in range(n_segments):
+        w[2 * k] += seg_s / 6.0
+        w[2 * k + 1] += 4.0 * seg_s / 6.0
+        w[2 * k + 2] += seg_s / 6.0
+    return w
+
+
+def hermite_eval(x_i: np.ndarray, x_j: np.ndarray, f_i: np.ndarray, f_j: np.ndarray, seg_s: float, tau: np.ndarray) -> np.ndarray:
+    """Cubic Hermite state at fraction `tau` in [0, 1] of a segment (NumPy, broadcasting)."""
+    h00 = 2 * tau**3 - 3 * tau**2 + 1
+    h10 = tau**3 - 2 * tau**2 + tau
+    h01 = -2 * tau**3 + 3 * tau**2
+    h11 = tau**3 - tau**2
+    return h00 * x_i + h10 * seg_s * f_i + h01 * x_j + h11 * seg_s * f_j

@@ -1,0 +1,261 @@
+"""One aircraft's receding-horizon DCNLP: built once, solved every replan.
+
+Problem (SPEC §4), transcription (`agents.collocation`) and solver (CasADi + IPOPT) are
+kept apart: the NLP is assembled once from the pure model functions; each solve only
+changes the bounds that pin x0, the parameter vector (target tracks, wind, the peers'
+view profiles) and the warm start. Peers occupy a fixed number of slots, so a change of
+team size never rebuilds the NLP. A solve never raises on non-convergence: it returns a
+`PlanResult` and the caller decides the fallback.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from agents.collocation import midpoint_control, midpoint_slope, midpoint_state, simpson_weights
+from agents.plan import Plan, TargetTrack
+from cloverleaf.models import (
+    ACC,
+    BANK,
+    NU,
+    NX,
+    PSI,
+    V,
+    Camera,
+    Limits,
+    Surrogate,
+    aircraft_rhs,
+    smooth_min,
+    target_in_view_surrogate,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Weights:
+    """Objective weights (SPEC §4); each term is normalised so 1.0 means 'at the limit'.
+
+    L = accel (a/a_max)^2 + bank (phi/phi_max)^2 + distance (d/distance_scale_m)^2
+        + view * sum_targets J_tiv,team
+    """
+
+    accel: float = 0.01
+    bank: float = 0.01
+    distance: float = 0.05
+    distance_scale_m: float = 1000.0
+    view: float = 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlannerConfig:
+    horizon_s: float = 20.0
+    n_segments: int = 10
+    alt_m: float = 91.44
+    limits: Limits = field(default_factory=Limits)
+    camera: Camera = field(default_factory=Camera)
+    weights: Weights = field(default_factory=Weights)
+    surrogate: Surrogate = field(default_factory=Surrogate)
+    n_targets: int = 1
+    n_peer_slots: int = 3
+    max_iter: int = 200
+    max_wall_s: float = 1.0
+
+    @property
+    def seg_s(self) -> float:
+        return self.horizon_s / self.n_segments
+
+    @property
+    def n_nodes(self) -> int:
+        return self.n_segments + 1
+
+    @property
+    def n_grid(self) -> int:
+        """Points of the interleaved node/midpoint grid that peers' views are given on."""
+        return 2 * self.n_segments + 1
+
+    def grid_offsets_s(self) -> np.ndarray:
+        return np.linspace(0.0, self.horizon_s, self.n_grid)
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    success: bool
+    status: str
+    cost: float
+    iterations: int
+    solve_time_s: float
+    plan: Plan
+    max_defect: float
+
+
+class Planner:
+    """Hermite–Simpson NLP for one aircraft; `solve` is the only per-cycle call."""
+
+    def __init__(self, cfg: PlannerConfig) -> None:
+        self.cfg = cfg
+        self._build()
+        self._last_lam: tuple[np.ndarray, np.ndarray] | None = None
+
+    # -- construction ---------------------------------------------------------------
+    def _build(self) -> None:
+        cfg = self.cfg
+        n, seg = cfg.n_segments, cfg.seg_s
+        X = ca.SX.sym("X", NX, cfg.n_nodes)
+        U = ca.SX.sym("U", NU, cfg.n_nodes)
+        tracks = ca.SX.sym("tracks", 4, cfg.n_targets)  # (N, E, vN, vE) at plan start
+        wind = ca.SX.sym("wind", 2)
+        peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_peer_slots * cfg.n_targets)
+
+        rhs = lambda x, u: aircraft_rhs(x, u, wind)  # noqa: E731
+        F = [rhs(X[:, i], U[:, i]) for i in range(cfg.n_nodes)]
+        defects, grid_x, grid_u = [], [], []
+        for i in range(n):
+            x_c = midpoint_state(X[:, i], X[:, i + 1], F[i], F[i + 1], seg)
+            u_c = midpoint_control(U[:, i], U[:, i + 1])
+            defects.append(rhs(x_c, u_c) - midpoint_slope(X[:, i], X[:, i + 1], F[i], F[i + 1], seg))
+            grid_x += [X[:, i], x_c]
+            grid_u += [U[:, i], u_c]
+        grid_x.append(X[:, n])
+        grid_u.append(U[:, n])
+
+        w, lim, sur = cfg.weights, cfg.limits, cfg.surrogate
+        quad = simpson_weights(n, seg)
+        offsets = cfg.grid_offsets_s()
+        cost = 0
+        for k, (x, u) in enumerate(zip(grid_x, grid_u)):
+            stage = w.accel * (u[ACC] / lim.accel_max_m_s2) ** 2 + w.bank * (u[BANK] / lim.bank_max_rad) ** 2
+            for j in range(cfg.n_targets):
+                tgt = tracks[0:2, j] + tracks[2:4, j] * offsets[k]
+                d2 = (x[0] - tgt[0]) ** 2 + (x[1] - tgt[1]) ** 2
+                stage += w.distance * d2 / w.distance_scale_m**2
+                own = target_in_view_surrogate(x, u[BANK], cfg.alt_m, tgt, cfg.camera, sur)
+                others = [peers[k, j * cfg.n_peer_slots + s] for s in range(cfg.n_peer_slots)]
+                stage += w.view * smooth_min([own, *others], sur.team_sharpness)
+            cost += quad[k] * stage
+
+        dec = ca.veccat(X, U)
+        par = ca.veccat(tracks, wind, peers)
+        nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
+        opts = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": cfg.max_iter,
+            "ipopt.max_wall_time": cfg.max_wall_s,
+            "ipopt.tol": 1e-6,
+            "ipopt.acceptable_tol": 1e-4,
+            "ipopt.acceptable_iter": 5,
+        }
+        self._solver = ca.nlpsol("dcnlp", "ipopt", nlp, opts)
+        self._n_dec = dec.numel()
+        self._n_g = NX * n
+        self._defect_fn = ca.Function("defects", [dec, par], [ca.veccat(*defects)])
+
+        lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (cfg.n_nodes, 1)).T
+        ub_x = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (cfg.n_nodes, 1)).T
+        lb_u = np.tile([-lim.accel_max_m_s2, -lim.bank_max_rad], (cfg.n_nodes, 1)).T
+        ub_u = -lb_u
+        # veccat of a matrix stacks columns: X then U, node by node.
+        self._lbw = np.concatenate([lb_x.T.ravel(), lb_u.T.ravel()])
+        self._ubw = np.concatenate([ub_x.T.ravel(), ub_u.T.ravel()])
+
+    # -- per-cycle ------------------------------------------------------------------
+    def peer_profile(self, t0_s: float, peer_plans: Sequence[Plan], tracks: Sequence[TargetTrack]) -> np.ndarray:
+        """The peers' smooth J_tiv on this horizon's grid; empty slots read 1 (no view)."""
+        cfg = self.cfg
+        if len(peer_plans) > cfg.n_peer_slots:
+            raise ValueError(f"{len(peer_plans)} peer plans but only {cfg.n_peer_slots} peer slots")
+        prof = np.ones((cfg.n_grid, cfg.n_peer_slots * cfg.n_targets))
+        t = t0_s + cfg.grid_offsets_s()
+        for j, track in enumerate(tracks):
+            for s, plan in enumerate(peer_plans):
+                prof[:, j * cfg.n_peer_slots + s] = plan.view_profile(t, track, cfg.surrogate)
+        return prof
+
+    def cold_guess(self, x0: np.ndarray, wind_ne: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """No information about the answer: straight, level, constant speed from x0."""
+        tau = np.arange(self.cfg.n_nodes) * self.cfg.seg_s
+        xs = np.tile(x0, (self.cfg.n_nodes, 1))
+        xs[:, 0] += (x0[V] * math.cos(x0[PSI]) + wind_ne[0]) * tau
+        xs[:, 1] += (x0[V] * math.sin(x0[PSI]) + wind_ne[1]) * tau
+        return xs, np.zeros((self.cfg.n_nodes, NU))
+
+    def solve(
+        self,
+        x0: np.ndarray,
+        t0_s: float,
+        tracks: Sequence[TargetTrack],
+        wind_ne: np.ndarray,
+        peer_plans: Sequence[Plan] = (),
+        warm: Plan | None = None,
+    ) -> PlanResult:
+        """Plan from state x0 at mission time t0_s; `warm=None` is a cold start."""
+        cfg = self.cfg
+        if len(tracks) != cfg.n_targets:
+            raise ValueError(f"planner built for {cfg.n_targets} targets, got {len(tracks)}")
+        x0 = np.asarray(x0, dtype=float).copy()
+        wind_ne = np.asarray(wind_ne, dtype=float)
+        # Heading is unbounded in the NLP; keep it near zero so long runs stay well scaled.
+        turns = round(x0[PSI] / (2 * math.pi))
+        x0[PSI] -= turns * 2 * math.pi
+        t_nodes = t0_s + np.arange(cfg.n_nodes) * cfg.seg_s
+
+        if warm is None:
+            xs, us = self.cold_guess(x0, wind_ne)
+            lam = None
+        else:
+            xs, us = warm.guess_for(t_nodes)
+            xs[:, PSI] -= turns * 2 * math.pi
+            xs[:, PSI] -= 2 * math.pi * np.round((xs[0, PSI] - x0[PSI]) / (2 * math.pi))
+            lam = self._last_lam
+        xs[0] = x0
+        w0 = np.concatenate([xs.ravel(), us.ravel()])
+
+        track_par = np.array(
+            [[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float
+        ).T
+        par = np.concatenate([track_par.T.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel()])
+
+        lbw, ubw = self._lbw.copy(), self._ubw.copy()
+        lbw[:NX] = ubw[:NX] = x0
+        w0 = np.clip(w0, lbw, ubw)
+        args = dict(x0=w0, p=par, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+        if lam is not None:
+            args.update(lam_x0=lam[0], lam_g0=lam[1])
+
+        start = time.perf_counter()
+        try:
+            sol = self._solver(**args)
+            stats = self._solver.stats()
+            status = str(stats.get("return_status", "unknown"))
+            iters = int(stats.get("iter_count", -1))
+            success = bool(stats.get("success", False))
+        except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN in callbacks)
+            return self._failed(f"solver error: {exc}", time.perf_counter() - start, x0, t_nodes, wind_ne)
+        elapsed = time.perf_counter() - start
+
+        w_opt = np.asarray(sol["x"]).ravel()
+        if not np.all(np.isfinite(w_opt)):
+            return self._failed("non-finite solution", elapsed, x0, t_nodes, wind_ne)
+        max_defect = float(np.max(np.abs(np.asarray(self._defect_fn(w_opt, par)))))
+        n_x = NX * cfg.n_nodes
+        states = w_opt[:n_x].reshape(cfg.n_nodes, NX)
+        controls = w_opt[n_x:].reshape(cfg.n_nodes, NU)
+        states[:, PSI] += turns * 2 * math.pi
+        plan = Plan(t_nodes, states, controls, (float(wind_ne[0]), float(wind_ne[1])), cfg.alt_m, cfg.camera)
+        if success:
+            self._last_lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+        return PlanResult(success, status, float(sol["f"]), iters, elapsed, plan, max_defect)
+
+    def _failed(self, status: str, elapsed: float, x0: np.ndarray, t_nodes: np.ndarray, wind_ne: np.ndarray) -> PlanResult:
+        xs, us = self.cold_guess(x0, wind_ne)
+        plan = Plan(t_nodes, xs, us, (float(wind_ne[0]), float(wind_ne[1])), self.cfg.alt_m, self.cfg.camera)
+        return PlanResult(False, status, math.inf, 0, elapsed, plan, math.inf)

@@ -1,0 +1,342 @@
+"""Scenario files (TOML): vehicles, targets, wind, planner settings.
+
+Loading is strict: an unknown key, a wrong type or a value out of range raises
+`ScenarioError` naming the file, the field path and the problem, before anything runs.
+Degrees are accepted only here (`*_deg` keys); everything past this module is SI.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from agents.planner import PlannerConfig, Weights
+from cloverleaf.models import Camera, Limits, Surrogate
+
+SCHEMES = ("sequential", "consensus")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message names the field and the problem."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleSpec:
+    id: str
+    alt_m: float
+    north_m: float
+    east_m: float
+    speed_m_s: float
+    heading_rad: float
+    limits: Limits = field(default_factory=Limits)
+    camera: Camera = field(default_factory=Camera)
+
+    def initial_state(self) -> np.ndarray:
+        return np.array([self.north_m, self.east_m, self.speed_m_s, self.heading_rad])
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetSpec:
+    id: str
+    north_m: float = 0.0
+    east_m: float = 0.0
+    vel_north_m_s: float = 0.0
+    vel_east_m_s: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlannerSettings:
+    horizon_s: float = 20.0
+    segments: int = 10
+    replan_s: float = 2.0
+    scheme: str = "sequential"
+    consensus_rounds: int = 2
+    max_wall_s: float = 1.0
+    max_iter: int = 200
+    weights: Weights = field(default_factory=Weights)
+    surrogate: Surrogate = field(default_factory=Surrogate)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    name: str
+    duration_s: float
+    step_s: float
+    wind_ne_m_s: tuple[float, float]
+    planner: PlannerSettings
+    vehicles: tuple[VehicleSpec, ...]
+    targets: tuple[TargetSpec, ...]
+    home_lat_deg: float = 40.7934
+    home_lon_deg: float = -77.8600
+    home_alt_m: float = 350.0
+
+    def vehicle(self, vehicle_id: str) -> VehicleSpec:
+        for v in self.vehicles:
+            if v.id == vehicle_id:
+                return v
+        raise ScenarioError(f"{self.name}: no vehicle with id {vehicle_id!r} (have {[v.id for v in self.vehicles]})")
+
+    def planner_config(self, vehicle_id: str, n_peer_slots: int | None = None) -> PlannerConfig:
+        v, p = self.vehicle(vehicle_id), self.planner
+        slots = max(len(self.vehicles) - 1, 1) if n_peer_slots is None else n_peer_slots
+        return PlannerConfig(
+            horizon_s=p.horizon_s,
+            n_segments=p.segments,
+            alt_m=v.alt_m,
+            limits=v.limits,
+            camera=v.camera,
+            weights=p.weights,
+            surrogate=p.surrogate,
+            n_targets=len(self.targets),
+            n_peer_slots=slots,
+            max_iter=p.max_iter,
+            max_wall_s=p.max_wall_s,
+        )
+
+    def with_scheme(self, scheme: str) -> Scenario:
+        if scheme not in SCHEMES:
+            raise ScenarioError(f"{self.name}: scheme must be one of {SCHEMES}, got {scheme!r}")
+        return replace(self, planner=replace(self.planner, scheme=scheme))
+
+
+# ------------------------------------------------------------------------ validation
+
+
+class _Table:
+    """A TOML table being read; remembers its path and which keys were used."""
+
+    def __init__(self, data: Any, path: str, source: str) -> None:
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{source}: {path or 'file'}: must be a table, got {type(data).__name__}")
+        self.data, self.path, self.source, self.used = data, path, source, set()
+
+    def _where(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def error(self, key: str, problem: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {self._where(key)}: {problem}")
+
+    def num(self, key: str, default: float | None = None, check: Callable[[float], str | None] | None = None) -> float:
+        self.used.add(key)
+        if key not in self.data:
+            if default is None:
+                raise self.error(key, "is required")
+            return default
+        value = self.data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite, got {value!r}")
+        problem = check(float(value)) if check else None
+        if problem:
+            raise self.error(key, f"{problem}, got {value!r}")
+        return float(value)
+
+    def integer(self, key: str, default: int, lo: int, hi: int) -> int:
+        self.used.add(key)
+        value = self.data.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer, got {value!r}")
+        if not lo <= value <= hi:
+            raise self.error(key, f"must be within [{lo}, {hi}], got {value!r}")
+        return value
+
+    def text(self, key: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
+        self.used.add(key)
+        if key not in self.data:
+            if default is None:
+                raise self.error(key, "is required")
+            return default
+        value = self.data[key]
+        if not isinstance(value, str) or not value:
+            raise self.error(key, f"must be a non-empty string, got {value!r}")
+        if choices and value not in choices:
+            raise self.error(key, f"must be one of {list(choices)}, got {value!r}")
+        return value
+
+    def table(self, key: str) -> _Table:
+        self.used.add(key)
+        return _Table(self.data.get(key, {}), self._where(key), self.source)
+
+    def tables(self, key: str) -> list[_Table]:
+        self.used.add(key)
+        items = self.data.get(key)
+        if not isinstance(items, list) or not items:
+            raise self.error(key, "must be a non-empty array of tables ([[" + key + "]])")
+        return [_Table(item, f"{self._where(key)}[{i}]", self.source) for i, item in enumerate(items)]
+
+    def done(self) -> None:
+        extra = sorted(set(self.data) - self.used)
+        if extra:
+            raise self.error(extra[0], f"unknown key (known here: {sorted(self.used)})")
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else "must be > 0"
+
+
+def _non_negative(v: float) -> str | None:
+    return None if v >= 0 else "must be >= 0"
+
+
+def _within(lo: float, hi: float) -> Callable[[float], str | None]:
+    return lambda v: None if lo <= v <= hi else f"must be within [{lo:g}, {hi:g}]"
+
+
+def _limits(t: _Table) -> Limits:
+    d = Limits()
+    lim = Limits(
+        speed_min_m_s=t.num("speed_min_m_s", d.speed_min_m_s, _positive),
+        speed_max_m_s=t.num("speed_max_m_s", d.speed_max_m_s, _positive),
+        accel_max_m_s2=t.num("accel_max_m_s2", d.accel_max_m_s2, _positive),
+        bank_max_rad=math.radians(t.num("bank_max_deg", math.degrees(d.bank_max_rad), _within(1.0, 60.0))),
+    )
+    t.done()
+    if lim.speed_max_m_s <= lim.speed_min_m_s:
+        raise t.error("speed_max_m_s", f"must exceed speed_min_m_s ({lim.speed_min_m_s:g})")
+    return lim
+
+
+def _camera(t: _Table) -> Camera:
+    d = Camera()
+    cam = Camera(
+        width_px=t.num("width_px", d.width_px, _positive),
+        height_px=t.num("height_px", d.height_px, _positive),
+        focal_px=t.num("focal_px", d.focal_px, _positive),
+    )
+    t.done()
+    return cam
+
+
+def _vehicle(t: _Table) -> VehicleSpec:
+    vid = t.text("id")
+    alt = t.num("alt_m", 91.44, _positive)
+    limits = _limits(t.table("limits"))
+    camera = _camera(t.table("camera"))
+    init = t.table("initial")
+    speed_ok = _within(limits.speed_min_m_s, limits.speed_max_m_s)
+    spec = VehicleSpec(
+        id=vid,
+        alt_m=alt,
+        north_m=init.num("north_m"),
+        east_m=init.num("east_m"),
+        speed_m_s=init.num("speed_m_s", check=speed_ok),
+        heading_rad=math.radians(init.num("heading_deg", 0.0, _within(-360.0, 360.0))),
+        limits=limits,
+        camera=camera,
+    )
+    init.done()
+    t.done()
+    return spec
+
+
+def _target(t: _Table) -> TargetSpec:
+    spec = TargetSpec(
+        id=t.text("id"),
+        north_m=t.num("north_m", 0.0),
+        east_m=t.num("east_m", 0.0),
+        vel_north_m_s=t.num("vel_north_m_s", 0.0),
+        vel_east_m_s=t.num("vel_east_m_s", 0.0),
+    )
+    t.done()
+    return spec
+
+
+def _weights(t: _Table) -> Weights:
+    d = Weights()
+    w = Weights(
+        accel=t.num("accel", d.accel, _non_negative),
+        bank=t.num("bank", d.bank, _non_negative),
+        distance=t.num("distance", d.distance, _non_negative),
+        distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, _positive),
+        view=t.num("view", d.view, _non_negative),
+    )
+    t.done()
+    return w
+
+
+def _surrogate(t: _Table) -> Surrogate:
+    d = Surrogate()
+    s = Surrogate(
+        max_sharpness=t.num("max_sharpness", d.max_sharpness, _positive),
+        clip_sharpness=t.num("clip_sharpness", d.clip_sharpness, _positive),
+        team_sharpness=t.num("team_sharpness", d.team_sharpness, _positive),
+        depth_eps_m2=t.num("depth_eps_m2", d.depth_eps_m2, _positive),
+    )
+    t.done()
+    return s
+
+
+def _planner(t: _Table) -> PlannerSettings:
+    d = PlannerSettings()
+    p = PlannerSettings(
+        horizon_s=t.num("horizon_s", d.horizon_s, _within(1.0, 120.0)),
+        segments=t.integer("segments", d.segments, 2, 100),
+        replan_s=t.num("replan_s", d.replan_s, _within(0.1, 60.0)),
+        scheme=t.text("scheme", d.scheme, SCHEMES),
+        consensus_rounds=t.integer("consensus_rounds", d.consensus_rounds, 1, 10),
+        max_wall_s=t.num("max_wall_s", d.max_wall_s, _within(0.001, 60.0)),
+        max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
+        weights=_weights(t.table("weights")),
+        surrogate=_surrogate(t.table("surrogate")),
+    )
+    t.done()
+    if p.replan_s >= p.horizon_s:
+        raise t.error("replan_s", f"must be shorter than horizon_s ({p.horizon_s:g})")
+    return p
+
+
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    top = _Table(data, "", source)
+    name = top.text("name", Path(source).stem)
+    duration = top.num("duration_s", check=_within(0.1, 86400.0))
+    sim = top.table("sim")
+    step = sim.num("step_s", 0.1, _within(0.001, 0.1))
+    sim.done()
+    wind = top.table("wind")
+    wind_ne = (wind.num("north_m_s", 0.0), wind.num("east_m_s", 0.0))
+    wind.done()
+    home = top.table("home")
+    home_vals = dict(
+        home_lat_deg=home.num("lat_deg", 40.7934, _within(-90.0, 90.0)),
+        home_lon_deg=home.num("lon_deg", -77.8600, _within(-180.0, 180.0)),
+        home_alt_m=home.num("alt_m", 350.0),
+    )
+    home.done()
+    planner = _planner(top.table("planner"))
+    vehicles = tuple(_vehicle(v) for v in top.tables("vehicles"))
+    targets = tuple(_target(t) for t in top.tables("targets"))
+    top.done()
+    for kind, items in (("vehicles", vehicles), ("targets", targets)):
+        ids = [i.id for i in items]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ScenarioError(f"{source}: {kind}: duplicate id {dup[0]!r}")
+    if planner.replan_s < step or abs(planner.replan_s / step - round(planner.replan_s / step)) > 1e-6:
+        raise ScenarioError(f"{source}: planner.replan_s: must be a whole multiple of sim.step_s ({step:g})")
+    return Scenario(
+        name=name,
+        duration_s=duration,
+        step_s=step,
+        wind_ne_m_s=wind_ne,
+        planner=planner,
+        vehicles=vehicles,
+        targets=targets,
+        **home_vals,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    return parse_scenario(data, str(path))

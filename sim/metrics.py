@@ -1,0 +1,54 @@
+"""SPEC §7 figures from a recorded run, always with the exact J_tiv indicator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cloverleaf.models import Camera, target_in_view_cost
+
+
+@dataclass(frozen=True)
+class Track:
+    """One vehicle's sampled truth: times (m,), states (4, m), bank (m,)."""
+
+    t_s: np.ndarray
+    states: np.ndarray
+    bank_rad: np.ndarray
+    alt_m: float
+    camera: Camera
+
+
+def in_view(track: Track, target_ne: np.ndarray) -> np.ndarray:
+    """Boolean (m,): target (2, m) inside the image at each sample (J_tiv < 1)."""
+    return np.asarray(target_in_view_cost(track.states, track.bank_rad, track.alt_m, target_ne, track.camera)) < 1.0
+
+
+def first_sight_index(views: np.ndarray) -> int | None:
+    """First sample at which any vehicle sees the target; views is (n_vehicles, m)."""
+    any_view = views.any(axis=0)
+    idx = np.flatnonzero(any_view)
+    return int(idx[0]) if idx.size else None
+
+
+def coverage_overlap(views: np.ndarray, start: int | None, stop: int | None = None) -> tuple[float, float]:
+    """Fractions of samples [start, stop) seen by >= 1 and by >= 2 vehicles."""
+    if start is None:
+        return 0.0, 0.0
+    window = views[:, start:stop]
+    if window.shape[1] == 0:
+        return 0.0, 0.0
+    count = window.sum(axis=0)
+    return float(np.mean(count >= 1)), float(np.mean(count >= 2))
+
+
+def ranges_m(track: Track, target_ne: np.ndarray) -> np.ndarray:
+    return np.hypot(track.states[0] - target_ne[0], track.states[1] - target_ne[1])
+
+
+def percentiles_ms(times_s: list[float]) -> dict[str, float]:
+    if not times_s:
+        return {"median": float("nan"), "p95": float("nan"), "max": float("nan")}
+    arr = np.asarray(times_s) * 1e3
+    return {"median": float(np.median(arr)), "p95": float(np.percentile(arr, 95)), "max": float(arr.max())}

@@ -1,0 +1,83 @@
+"""Simulator truth: vehicles, targets and wind, integrated with RK4 on the shared model.
+
+The world owns the true state. It applies whatever control each vehicle is given, but
+only inside that vehicle's limits: a command beyond a limit is clipped and counted, and
+airspeed is held inside its band, as a real airframe (or its autopilot) would.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from agents.plan import TargetTrack
+from cloverleaf.models import ACC, BANK, V, rk4_step
+from cloverleaf.scenario import Scenario, VehicleSpec
+
+ControlFn = Callable[[float], np.ndarray]
+
+_TOL = 1e-6
+
+
+@dataclass
+class VehicleTruth:
+    spec: VehicleSpec
+    x: np.ndarray
+    bank_rad: float = 0.0
+    limit_violations: int = 0
+
+
+class World:
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.t_s = 0.0
+        self.wind_ne = np.asarray(scenario.wind_ne_m_s, dtype=float)
+        self.vehicles = {v.id: VehicleTruth(v, v.initial_state()) for v in scenario.vehicles}
+        self._targets0 = [np.array([t.north_m, t.east_m]) for t in scenario.targets]
+        self._target_vel = [np.array([t.vel_north_m_s, t.vel_east_m_s]) for t in scenario.targets]
+
+    # -- truth ------------------------------------------------------------------------
+    def target_positions(self, t_s: float | None = None) -> list[np.ndarray]:
+        t = self.t_s if t_s is None else t_s
+        return [p + v * t for p, v in zip(self._targets0, self._target_vel)]
+
+    def tracks(self) -> list[TargetTrack]:
+        """Perfect target fixes at the current time (the planner's view of the truth)."""
+        return [
+            TargetTrack((float(p[0]), float(p[1])), (float(v[0]), float(v[1])), self.t_s)
+            for p, v in zip(self.target_positions(), self._target_vel)
+        ]
+
+    def state(self, vehicle_id: str) -> np.ndarray:
+        return self.vehicles[vehicle_id].x.copy()
+
+    # -- integration ------------------------------------------------------------------
+    def _clip(self, veh: VehicleTruth, u: np.ndarray) -> np.ndarray:
+        lim = veh.spec.limits
+        u = np.where(np.isfinite(u), u, 0.0)
+        return np.array(
+            [
+                np.clip(u[ACC], -lim.accel_max_m_s2, lim.accel_max_m_s2),
+                np.clip(u[BANK], -lim.bank_max_rad, lim.bank_max_rad),
+            ]
+        )
+
+    def step(self, controls: Mapping[str, ControlFn], dt_s: float | None = None) -> None:
+        """Advance every vehicle by one step under its control function u(t)."""
+        dt = self.scenario.step_s if dt_s is None else dt_s
+        for vid, veh in self.vehicles.items():
+            fn = controls[vid]
+            u_start = np.asarray(fn(self.t_s), dtype=float)
+            if not np.all(np.isfinite(u_start)) or np.any(np.abs(self._clip(veh, u_start) - u_start) > _TOL):
+                veh.limit_violations += 1
+            u_of_t = lambda t, fn=fn, veh=veh: self._clip(veh, np.asarray(fn(t), dtype=float))  # noqa: E731
+            x = rk4_step(veh.x, u_of_t, self.t_s, dt, self.wind_ne)
+            lim = veh.spec.limits
+            if x[V] < lim.speed_min_m_s - 1e-3 or x[V] > lim.speed_max_m_s + 1e-3:
+                veh.limit_violations += 1
+            x[V] = np.clip(x[V], lim.speed_min_m_s, lim.speed_max_m_s)
+            veh.x = x
+            veh.bank_rad = float(u_of_t(self.t_s + dt)[BANK])
+        self.t_s += dt
