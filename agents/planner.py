@@ -19,6 +19,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from agents.codegen import compiled_solver
 from agents.collocation import midpoint_control, midpoint_slope, midpoint_state, simpson_weights
 from agents.plan import Plan, TargetTrack
 from cloverleaf.models import (
@@ -49,8 +50,8 @@ class Weights:
 
     accel: float = 0.01
     bank: float = 0.01
-    distance: float = 0.05
-    distance_scale_m: float = 1000.0
+    distance: float = 0.2
+    distance_scale_m: float = 500.0
     view: float = 1.0
 
 
@@ -65,8 +66,9 @@ class PlannerConfig:
     surrogate: Surrogate = field(default_factory=Surrogate)
     n_targets: int = 1
     n_peer_slots: int = 3
-    max_iter: int = 200
+    max_iter: int = 100
     max_wall_s: float = 1.0
+    compiled: bool = True  # C code of the NLP compiled once and cached (agents.codegen)
 
     @property
     def seg_s(self) -> float:
@@ -105,14 +107,30 @@ class Planner:
         self._last_lam: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- construction ---------------------------------------------------------------
+    def _constants(self) -> np.ndarray:
+        """Per-vehicle numbers that enter the NLP as parameters, so that one compiled
+        NLP serves every vehicle with the same grid and slot count."""
+        c, w, lim, cam, sur = self.cfg, self.cfg.weights, self.cfg.limits, self.cfg.camera, self.cfg.surrogate
+        return np.array([
+            c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
+            w.accel, w.bank, w.distance, w.distance_scale_m, w.view,
+            cam.width_px, cam.height_px, cam.focal_px,
+            sur.max_sharpness, sur.clip_sharpness, sur.team_sharpness, sur.depth_eps_m2, sur.guide,
+        ], dtype=float)
+
     def _build(self) -> None:
         cfg = self.cfg
-        n, seg = cfg.n_segments, cfg.seg_s
+        n = cfg.n_segments
         X = ca.SX.sym("X", NX, cfg.n_nodes)
         U = ca.SX.sym("U", NU, cfg.n_nodes)
         tracks = ca.SX.sym("tracks", 4, cfg.n_targets)  # (N, E, vN, vE) at plan start
         wind = ca.SX.sym("wind", 2)
         peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_peer_slots * cfg.n_targets)
+        k = ca.SX.sym("k", len(self._constants()))
+        seg, alt, a_max, bank_max = k[0], k[1], k[2], k[3]
+        w = Weights(accel=k[4], bank=k[5], distance=k[6], distance_scale_m=k[7], view=k[8])
+        cam = Camera(width_px=k[9], height_px=k[10], focal_px=k[11])
+        sur = Surrogate(max_sharpness=k[12], clip_sharpness=k[13], team_sharpness=k[14], depth_eps_m2=k[15], guide=k[16])
 
         rhs = lambda x, u: aircraft_rhs(x, u, wind)  # noqa: E731
         F = [rhs(X[:, i], U[:, i]) for i in range(cfg.n_nodes)]
@@ -126,23 +144,22 @@ class Planner:
         grid_x.append(X[:, n])
         grid_u.append(U[:, n])
 
-        w, lim, sur = cfg.weights, cfg.limits, cfg.surrogate
-        quad = simpson_weights(n, seg)
-        offsets = cfg.grid_offsets_s()
+        quad = simpson_weights(n, 1.0)
         cost = 0
-        for k, (x, u) in enumerate(zip(grid_x, grid_u)):
-            stage = w.accel * (u[ACC] / lim.accel_max_m_s2) ** 2 + w.bank * (u[BANK] / lim.bank_max_rad) ** 2
+        for g, (x, u) in enumerate(zip(grid_x, grid_u)):
+            offset_s = 0.5 * g * seg
+            stage = w.accel * (u[ACC] / a_max) ** 2 + w.bank * (u[BANK] / bank_max) ** 2
             for j in range(cfg.n_targets):
-                tgt = tracks[0:2, j] + tracks[2:4, j] * offsets[k]
+                tgt = tracks[0:2, j] + tracks[2:4, j] * offset_s
                 d2 = (x[0] - tgt[0]) ** 2 + (x[1] - tgt[1]) ** 2
                 stage += w.distance * d2 / w.distance_scale_m**2
-                own = target_in_view_surrogate(x, u[BANK], cfg.alt_m, tgt, cfg.camera, sur)
-                others = [peers[k, j * cfg.n_peer_slots + s] for s in range(cfg.n_peer_slots)]
+                own = target_in_view_surrogate(x, u[BANK], alt, tgt, cam, sur)
+                others = [peers[g, j * cfg.n_peer_slots + s] for s in range(cfg.n_peer_slots)]
                 stage += w.view * smooth_min([own, *others], sur.team_sharpness)
-            cost += quad[k] * stage
+            cost += quad[g] * seg * stage
 
         dec = ca.veccat(X, U)
-        par = ca.veccat(tracks, wind, peers)
+        par = ca.veccat(tracks, wind, peers, k)
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
         opts = {
             "print_time": False,
@@ -153,19 +170,25 @@ class Planner:
             "ipopt.tol": 1e-6,
             "ipopt.acceptable_tol": 1e-4,
             "ipopt.acceptable_iter": 5,
+            "ipopt.mu_strategy": "adaptive",
         }
-        self._solver = ca.nlpsol("dcnlp", "ipopt", nlp, opts)
-        self._n_dec = dec.numel()
-        self._n_g = NX * n
+        # A warm start is close to the answer: reuse the previous multipliers too, which
+        # roughly halves the iterations of a replan and keeps it near the last plan.
+        warm_opts = {**opts, "ipopt.warm_start_init_point": "yes"}
+        cold = ca.nlpsol("dcnlp", "ipopt", nlp, opts)
+        warm = ca.nlpsol("dcnlp", "ipopt", nlp, warm_opts)
+        if cfg.compiled:
+            cold, warm = compiled_solver(cold, opts), compiled_solver(warm, warm_opts)
+        self._cold_solver, self._warm_solver = cold, warm
         self._defect_fn = ca.Function("defects", [dec, par], [ca.veccat(*defects)])
 
-        lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (cfg.n_nodes, 1)).T
-        ub_x = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (cfg.n_nodes, 1)).T
-        lb_u = np.tile([-lim.accel_max_m_s2, -lim.bank_max_rad], (cfg.n_nodes, 1)).T
-        ub_u = -lb_u
-        # veccat of a matrix stacks columns: X then U, node by node.
-        self._lbw = np.concatenate([lb_x.T.ravel(), lb_u.T.ravel()])
-        self._ubw = np.concatenate([ub_x.T.ravel(), ub_u.T.ravel()])
+        lim = cfg.limits
+        lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (cfg.n_nodes, 1))
+        ub_x = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (cfg.n_nodes, 1))
+        lb_u = np.tile([-lim.accel_max_m_s2, -lim.bank_max_rad], (cfg.n_nodes, 1))
+        # veccat stacks column by column: every node's state, then every node's control.
+        self._lbw = np.concatenate([lb_x.ravel(), lb_u.ravel()])
+        self._ubw = np.concatenate([ub_x.ravel(), -lb_u.ravel()])
 
     # -- per-cycle ------------------------------------------------------------------
     def peer_profile(self, t0_s: float, peer_plans: Sequence[Plan], tracks: Sequence[TargetTrack]) -> np.ndarray:
@@ -210,19 +233,20 @@ class Planner:
 
         if warm is None:
             xs, us = self.cold_guess(x0, wind_ne)
-            lam = None
         else:
             xs, us = warm.guess_for(t_nodes)
-            xs[:, PSI] -= turns * 2 * math.pi
+            # the same unwrapping as x0, so the guess starts within a turn of it
             xs[:, PSI] -= 2 * math.pi * np.round((xs[0, PSI] - x0[PSI]) / (2 * math.pi))
-            lam = self._last_lam
+        lam = self._last_lam if warm is not None else None
         xs[0] = x0
         w0 = np.concatenate([xs.ravel(), us.ravel()])
 
         track_par = np.array(
             [[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float
         ).T
-        par = np.concatenate([track_par.T.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel()])
+        par = np.concatenate(
+            [track_par.T.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(), self._constants()]
+        )
 
         lbw, ubw = self._lbw.copy(), self._ubw.copy()
         lbw[:NX] = ubw[:NX] = x0
@@ -231,10 +255,11 @@ class Planner:
         if lam is not None:
             args.update(lam_x0=lam[0], lam_g0=lam[1])
 
+        solver = self._cold_solver if lam is None else self._warm_solver
         start = time.perf_counter()
         try:
-            sol = self._solver(**args)
-            stats = self._solver.stats()
+            sol = solver(**args)
+            stats = solver.stats()
             status = str(stats.get("return_status", "unknown"))
             iters = int(stats.get("iter_count", -1))
             success = bool(stats.get("success", False))

@@ -138,7 +138,7 @@ class Surrogate:
     clip_sharpness: float = 30.0
     team_sharpness: float = 30.0
     depth_eps_m2: float = 1.0
-    guide: float = 0.1
+    guide: float = 0.05
 
     def error_bound(self, margin: float) -> float:
         """Bound on |surrogate - exact| where the exact value is >= `margin` from 1."""

@@ -57,7 +57,7 @@ class PlannerSettings:
     scheme: str = "sequential"
     consensus_rounds: int = 2
     max_wall_s: float = 1.0
-    max_iter: int = 200
+    max_iter: int = 100
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
 
@@ -267,6 +267,7 @@ def _surrogate(t: _Table) -> Surrogate:
         clip_sharpness=t.num("clip_sharpness", d.clip_sharpness, _positive),
         team_sharpness=t.num("team_sharpness", d.team_sharpness, _positive),
         depth_eps_m2=t.num("depth_eps_m2", d.depth_eps_m2, _positive),
+        guide=t.num("guide", d.guide, _non_negative),
     )
     t.done()
     return s

@@ -1,0 +1,68 @@
+"""Compile an NLP's CasADi functions to C once, cache the shared library, reuse it.
+
+CasADi's SX virtual machine spends most of a solve evaluating the Lagrangian Hessian;
+the same expressions compiled with gcc run several times faster. Compiling takes
+seconds, so the library is cached under a key made from the generated C source (any
+change of structure or CasADi version gives a new key). Several processes may start at
+once: each compiles into a temporary file and renames it into place atomically.
+If no compiler is available the SX solver is used and a warning says so.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+log = logging.getLogger(__name__)
+
+CC_FLAGS = ["-O2", "-fPIC", "-shared"]
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("CLOVERLEAF_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "cloverleaf"
+    )
+    path = Path(root)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def compiled_solver(solver: ca.Function, opts: dict[str, Any]) -> ca.Function:
+    """The same NLP solver with its functions loaded from a cached compiled library."""
+    compiler = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if compiler is None:
+        log.warning("no C compiler found: solving with CasADi's SX virtual machine (slower)")
+        return solver
+    with tempfile.TemporaryDirectory() as tmp:
+        c_name = "dcnlp.c"
+        cwd = os.getcwd()
+        os.chdir(tmp)  # generate_dependencies writes into the working directory
+        try:
+            solver.generate_dependencies(c_name)
+        finally:
+            os.chdir(cwd)
+        source = Path(tmp, c_name).read_bytes()
+        key = hashlib.sha256(source + ca.__version__.encode() + " ".join(CC_FLAGS).encode()).hexdigest()[:16]
+        lib = cache_dir() / f"dcnlp_{key}.so"
+        if not lib.exists():
+            log.info("compiling NLP functions to %s (once per problem structure)", lib)
+            partial = lib.with_suffix(f".{os.getpid()}.tmp")
+            result = subprocess.run(
+                [compiler, *CC_FLAGS, str(Path(tmp, c_name)), "-o", str(partial), "-lm"],
+                capture_output=True,
+                text=True,
+            )
+            if result.returncode != 0:
+                log.warning("compiling the NLP failed, using the SX solver: %s", result.stderr[-500:])
+                partial.unlink(missing_ok=True)
+                return solver
+            os.replace(partial, lib)
+    return ca.nlpsol(solver.name(), "ipopt", str(lib), opts)
