@@ -175,10 +175,13 @@ class Planner:
         # A warm start is close to the answer: reuse the previous multipliers too, which
         # roughly halves the iterations of a replan and keeps it near the last plan.
         warm_opts = {**opts, "ipopt.warm_start_init_point": "yes"}
-        cold = ca.nlpsol("dcnlp", "ipopt", nlp, opts)
+        # A cold start is rare (first plan, or after losing the last one) and far from
+        # the answer: it may take more iterations than a replan.
+        cold_opts = {**opts, "ipopt.max_iter": max(cfg.max_iter, 500)}
+        cold = ca.nlpsol("dcnlp", "ipopt", nlp, cold_opts)
         warm = ca.nlpsol("dcnlp", "ipopt", nlp, warm_opts)
         if cfg.compiled:
-            cold, warm = compiled_solver(cold, opts), compiled_solver(warm, warm_opts)
+            cold, warm = compiled_solver(cold, cold_opts), compiled_solver(warm, warm_opts)
         self._cold_solver, self._warm_solver = cold, warm
         self._defect_fn = ca.Function("defects", [dec, par], [ca.veccat(*defects)])
 

@@ -35,6 +35,7 @@ class RunRecord:
     stats: dict[str, SolveStats]
     wall_s: float
     limit_violations: dict[str, int] = field(default_factory=dict)
+    speed_saturations: dict[str, int] = field(default_factory=dict)
 
 
 class Recorder:
@@ -108,6 +109,7 @@ def run_closed_loop(scenario: Scenario, progress: Progress | None = None) -> Run
         stats={aid: a.stats for aid, a in agents.items()},
         wall_s=time.perf_counter() - wall0,
         limit_violations={vid: v.limit_violations for vid, v in world.vehicles.items()},
+        speed_saturations={vid: v.speed_saturations for vid, v in world.vehicles.items()},
     )
 
 
@@ -139,6 +141,7 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
             "iterations_median": float(np.median(st.iterations)) if st.iterations else None,
             "solve_ms": percentiles_ms(st.solve_times_s),
             "limit_violations": rec.limit_violations.get(vid, 0),
+            "speed_saturations": rec.speed_saturations.get(vid, 0),
         }
     rng_all = [pv["max_range_m"] for pv in per_vehicle.values() if pv["max_range_m"] is not None]
     out: dict[str, Any] = {

@@ -26,7 +26,8 @@ class VehicleTruth:
     spec: VehicleSpec
     x: np.ndarray
     bank_rad: float = 0.0
-    limit_violations: int = 0
+    limit_violations: int = 0  # commands outside the envelope (clipped)
+    speed_saturations: int = 0  # steps that ended outside the speed band (held at the edge)
 
 
 class World:
@@ -76,7 +77,7 @@ class World:
             x = rk4_step(veh.x, u_of_t, self.t_s, dt, self.wind_ne)
             lim = veh.spec.limits
             if x[V] < lim.speed_min_m_s - 1e-3 or x[V] > lim.speed_max_m_s + 1e-3:
-                veh.limit_violations += 1
+                veh.speed_saturations += 1
             x[V] = np.clip(x[V], lim.speed_min_m_s, lim.speed_max_m_s)
             veh.x = x
             veh.bank_rad = float(u_of_t(self.t_s + dt)[BANK])

@@ -1,0 +1,43 @@
+"""The command line, run as a user would: a real subprocess."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+KEYS = {"scenario", "coverage", "overlap", "first_sight_s", "max_range_m", "replans", "failed_solves",
+        "solve_ms", "wall_s", "per_vehicle"}
+
+
+def cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "cloverleaf.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_help_lists_commands():
+    out = cli("--help")
+    assert out.returncode == 0 and "run" in out.stdout
+
+
+def test_bad_scenario_is_a_clear_error_and_nothing_runs(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('duration_s = 10\n[[vehicles]]\nid = "uav1"\ninitial = { north_m = 0, east_m = 0, speed_m_s = 99 }\n'
+                   '[[targets]]\nid = "t"\n')
+    out = cli("run", str(bad), "--json", str(tmp_path / "o.json"))
+    assert out.returncode == 2
+    assert "vehicles[0].initial.speed_m_s" in out.stderr
+    assert not (tmp_path / "o.json").exists()
+
+
+@pytest.mark.slow
+def test_run_writes_json_and_plot(scenario_dir, tmp_path):
+    js, png = tmp_path / "case1.json", tmp_path / "case1.png"
+    out = cli("run", str(scenario_dir / "case1.toml"), "--json", str(js), "--plot", str(png), "--quiet")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(js.read_text())
+    assert KEYS <= set(data)
+    assert set(data["solve_ms"]) == {"median", "p95", "max"}
+    assert data["per_vehicle"]["uav1"]["replans"] == 25
+    assert png.stat().st_size > 10_000
+    assert "coverage" in out.stdout

@@ -1,0 +1,106 @@
+"""The per-agent NLP: cold and warm solves, result objects, fallbacks, peer slots."""
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.collocation import segment_defect
+from agents.plan import Plan, TargetTrack
+from agents.planner import Planner, PlannerConfig
+from agents.runtime import PlanningAgent
+from cloverleaf.models import aircraft_rhs, target_in_view_cost
+
+STATIONARY = [TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0)]
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return Planner(PlannerConfig(n_peer_slots=2))
+
+
+def test_cold_start_succeeds_from_random_states(planner):
+    rng = np.random.default_rng(42)
+    for _ in range(8):
+        x0 = np.array([*rng.uniform(-800, 800, 2), rng.uniform(12, 26), rng.uniform(-math.pi, math.pi)])
+        res = planner.solve(x0, 0.0, STATIONARY, np.zeros(2))
+        assert res.success, res.status
+        assert res.max_defect < 1e-5
+        assert res.plan.states[0] == pytest.approx(x0)
+        lim = planner.cfg.limits
+        assert np.all(res.plan.states[:, 2] >= lim.speed_min_m_s - 1e-6)
+        assert np.all(np.abs(res.plan.controls[:, 1]) <= lim.bank_max_rad + 1e-6)
+
+
+def test_solution_defects_match_the_transcription(planner):
+    res = planner.solve(np.array([-300.0, 100.0, 20.0, 0.5]), 0.0, STATIONARY, np.zeros(2))
+    p = res.plan
+    seg = p.t_s[1] - p.t_s[0]
+    rhs = lambda x, u: aircraft_rhs(x, u, np.zeros(2))  # noqa: E731
+    d = [segment_defect(rhs, p.states[i], p.states[i + 1], p.controls[i], p.controls[i + 1], seg) for i in range(len(p.t_s) - 1)]
+    assert np.max(np.abs(d)) < 1e-5
+
+
+def test_warm_start_reuses_previous_plan(planner):
+    x0 = np.array([-100.0, -50.0, 15.0, 0.6])
+    first = planner.solve(x0, 0.0, STATIONARY, np.zeros(2))
+    x2 = first.plan.sample(2.0)[0][:, 0]
+    second = planner.solve(x2, 2.0, STATIONARY, np.zeros(2), warm=first.plan)
+    assert second.success
+    assert second.plan.start_s == 2.0
+    assert second.iterations <= max(first.iterations, 30)
+
+
+def test_plan_that_flies_over_sees_the_target(planner):
+    # Heading straight at the target from 200 m: the plan must pass with it in view.
+    res = planner.solve(np.array([-200.0, 0.0, 15.0, 0.0]), 0.0, STATIONARY, np.zeros(2))
+    t = np.linspace(0, 20, 201)
+    x, u = res.plan.sample(t)
+    views = target_in_view_cost(x, u[1], planner.cfg.alt_m, np.zeros((2, t.size)), planner.cfg.camera) < 1
+    assert views.mean() > 0.2
+
+
+def test_non_finite_state_is_a_failed_result_not_an_exception(planner):
+    res = planner.solve(np.array([np.nan, 0.0, 20.0, 0.0]), 0.0, STATIONARY, np.zeros(2))
+    assert not res.success
+    assert isinstance(res.status, str)
+
+
+def test_too_many_peers_is_refused(planner):
+    res = planner.solve(np.array([0.0, 0.0, 20.0, 0.0]), 0.0, STATIONARY, np.zeros(2))
+    with pytest.raises(ValueError, match="peer slots"):
+        planner.peer_profile(0.0, [res.plan] * 3, STATIONARY)
+
+
+def test_peer_that_sees_the_target_lowers_the_incentive(planner):
+    """With a peer watching the whole horizon, the own view term is worth nothing."""
+    x0 = np.array([-150.0, 0.0, 15.0, 0.0])
+    alone = planner.solve(x0, 0.0, STATIONARY, np.zeros(2))
+    # a peer plan that hovers over the target seeing it (slow circle is impossible; use
+    # a synthetic plan: level flight directly above the target, heading north, 0 speed
+    # drift is not allowed, so instead mark the peer's profile directly)
+    prof = planner.peer_profile(0.0, [], STATIONARY)
+    assert np.all(prof == 1.0)
+    watcher = Plan(alone.plan.t_s, np.tile([0.0, 0.0, 11.2, 0.0], (11, 1)), np.zeros((11, 2)), (0.0, 0.0), 91.44)
+    prof = planner.peer_profile(0.0, [watcher], STATIONARY)
+    assert prof[0, 0] < 0.1
+    helped = planner.solve(x0, 0.0, STATIONARY, np.zeros(2), peer_plans=[watcher])
+    assert helped.success
+    assert helped.cost < alone.cost
+
+
+def test_agent_falls_back_to_last_good_plan():
+    agent = PlanningAgent("uav1", PlannerConfig(), replan_s=2.0)
+    x0 = np.array([-300.0, 0.0, 20.0, 0.0])
+    good = agent.replan(x0, 0.0, STATIONARY, np.zeros(2))
+    assert agent.stats.failed_solves == 0
+    flown = agent.replan(np.array([np.nan, 0.0, 20.0, 0.0]), 2.0, STATIONARY, np.zeros(2))
+    assert flown is good
+    assert agent.stats.failed_solves == 1 and agent.stats.fallbacks == 1
+
+
+def test_wall_time_budget_bounds_a_solve():
+    tight = Planner(PlannerConfig(max_wall_s=0.001, max_iter=1000))
+    res = tight.solve(np.array([-700.0, 600.0, 12.0, 2.0]), 0.0, STATIONARY, np.zeros(2))
+    assert res.solve_time_s < 0.5  # the budget stops IPOPT; generous for a slow machine
+    assert isinstance(res.success, bool)
