@@ -98,6 +98,18 @@ class PlanResult:
     max_defect: float
 
 
+@dataclass(frozen=True)
+class NlpInstance:
+    """One solve's numbers: initial guess, parameters, variable bounds, multipliers."""
+
+    w0: np.ndarray
+    par: np.ndarray
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lam: tuple[np.ndarray, np.ndarray] | None
+    turns: int
+
+
 class Planner:
     """Hermite–Simpson NLP for one aircraft; `solve` is the only per-cycle call."""
 
@@ -163,13 +175,14 @@ class Planner:
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
         opts = {
             "print_time": False,
+            "calc_lam_p": False,  # parametric sensitivities: unused, and ~0.3 ms a solve
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "ipopt.max_iter": cfg.max_iter,
             "ipopt.max_wall_time": cfg.max_wall_s,
-            "ipopt.tol": 1e-6,
-            "ipopt.acceptable_tol": 1e-4,
-            "ipopt.acceptable_iter": 5,
+            "ipopt.tol": 1e-5,
+            "ipopt.acceptable_tol": 1e-3,
+            "ipopt.acceptable_iter": 3,
             "ipopt.mu_strategy": "adaptive",
         }
         # A warm start is close to the answer: reuse the previous multipliers too, which
@@ -184,6 +197,9 @@ class Planner:
             cold, warm = compiled_solver(cold, cold_opts), compiled_solver(warm, warm_opts)
         self._cold_solver, self._warm_solver = cold, warm
         self._defect_fn = ca.Function("defects", [dec, par], [ca.veccat(*defects)])
+        # objective and constraints without derivatives, for derivative-free baselines
+        self.objective_fn = ca.Function("f", [dec, par], [cost])
+        self.constraints_fn = ca.Function("g", [dec, par], [ca.veccat(*defects)])
 
         lim = cfg.limits
         lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (cfg.n_nodes, 1))
@@ -214,6 +230,42 @@ class Planner:
         xs[:, 1] += (x0[V] * math.sin(x0[PSI]) + wind_ne[1]) * tau
         return xs, np.zeros((self.cfg.n_nodes, NU))
 
+    def instance(
+        self,
+        x0: np.ndarray,
+        t0_s: float,
+        tracks: Sequence[TargetTrack],
+        wind_ne: np.ndarray,
+        peer_plans: Sequence[Plan] = (),
+        warm: Plan | None = None,
+    ) -> NlpInstance:
+        """The numbers of one solve: guess, parameters, bounds (also used by benchmarks)."""
+        cfg = self.cfg
+        if len(tracks) != cfg.n_targets:
+            raise ValueError(f"planner built for {cfg.n_targets} targets, got {len(tracks)}")
+        x0 = np.asarray(x0, dtype=float).copy()
+        wind_ne = np.asarray(wind_ne, dtype=float)
+        # Heading is unbounded in the NLP; keep it near zero so long runs stay well scaled.
+        turns = round(x0[PSI] / (2 * math.pi))
+        x0[PSI] -= turns * 2 * math.pi
+        t_nodes = t0_s + np.arange(cfg.n_nodes) * cfg.seg_s
+        if warm is None:
+            xs, us = self.cold_guess(x0, wind_ne)
+        else:
+            xs, us = warm.guess_for(t_nodes)
+            # the same unwrapping as x0, so the guess starts within a turn of it
+            xs[:, PSI] -= 2 * math.pi * np.round((xs[0, PSI] - x0[PSI]) / (2 * math.pi))
+        xs[0] = x0
+        track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
+        par = np.concatenate(
+            [track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(), self._constants()]
+        )
+        lbw, ubw = self._lbw.copy(), self._ubw.copy()
+        lbw[:NX] = ubw[:NX] = x0
+        w0 = np.clip(np.concatenate([xs.ravel(), us.ravel()]), lbw, ubw)
+        lam = self._last_lam if warm is not None else None
+        return NlpInstance(w0, par, lbw, ubw, lam, turns)
+
     def solve(
         self,
         x0: np.ndarray,
@@ -224,37 +276,15 @@ class Planner:
         warm: Plan | None = None,
     ) -> PlanResult:
         """Plan from state x0 at mission time t0_s; `warm=None` is a cold start."""
-        cfg = self.cfg
-        if len(tracks) != cfg.n_targets:
-            raise ValueError(f"planner built for {cfg.n_targets} targets, got {len(tracks)}")
-        x0 = np.asarray(x0, dtype=float).copy()
+        x0 = np.asarray(x0, dtype=float)
+        t_nodes = t0_s + np.arange(self.cfg.n_nodes) * self.cfg.seg_s
         wind_ne = np.asarray(wind_ne, dtype=float)
-        # Heading is unbounded in the NLP; keep it near zero so long runs stay well scaled.
-        turns = round(x0[PSI] / (2 * math.pi))
-        x0[PSI] -= turns * 2 * math.pi
-        t_nodes = t0_s + np.arange(cfg.n_nodes) * cfg.seg_s
-
-        if warm is None:
-            xs, us = self.cold_guess(x0, wind_ne)
-        else:
-            xs, us = warm.guess_for(t_nodes)
-            # the same unwrapping as x0, so the guess starts within a turn of it
-            xs[:, PSI] -= 2 * math.pi * np.round((xs[0, PSI] - x0[PSI]) / (2 * math.pi))
-        lam = self._last_lam if warm is not None else None
-        xs[0] = x0
-        w0 = np.concatenate([xs.ravel(), us.ravel()])
-
-        track_par = np.array(
-            [[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float
-        ).T
-        par = np.concatenate(
-            [track_par.T.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(), self._constants()]
-        )
-
-        lbw, ubw = self._lbw.copy(), self._ubw.copy()
-        lbw[:NX] = ubw[:NX] = x0
-        w0 = np.clip(w0, lbw, ubw)
-        args = dict(x0=w0, p=par, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(wind_ne))):
+            return self._failed("non-finite initial state or wind", 0.0, np.nan_to_num(x0), t_nodes, np.nan_to_num(wind_ne))
+        inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm)
+        cfg, turns, par, lam = self.cfg, inst.turns, inst.par, inst.lam
+        x0 = inst.w0[:NX]
+        args = dict(x0=inst.w0, p=par, lbx=inst.lbw, ubx=inst.ubw, lbg=0.0, ubg=0.0)
         if lam is not None:
             args.update(lam_x0=lam[0], lam_g0=lam[1])
 

@@ -66,11 +66,16 @@ class Recorder:
         return np.transpose(np.array(self.tgt), (1, 2, 0))
 
 
-def run_closed_loop(scenario: Scenario, progress: Progress | None = None) -> RunRecord:
+def run_closed_loop(
+    scenario: Scenario,
+    progress: Progress | None = None,
+    agent_factory: Callable[..., PlanningAgent] = PlanningAgent,
+) -> RunRecord:
+    """Fly the scenario; `agent_factory(id, planner_config, replan_s)` makes each agent."""
     wall0 = time.perf_counter()
     world = World(scenario)
     ps = scenario.planner
-    agents = {v.id: PlanningAgent(v.id, scenario.planner_config(v.id), ps.replan_s) for v in scenario.vehicles}
+    agents = {v.id: agent_factory(v.id, scenario.planner_config(v.id), ps.replan_s) for v in scenario.vehicles}
     order = [v.id for v in scenario.vehicles]
     rec = Recorder(world)
     rec.sample()
