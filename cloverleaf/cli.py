@@ -79,7 +79,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     with tqdm(total=scenario.duration_s, unit="sim s", disable=args.quiet, file=sys.stderr,
               bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:
         record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n))
-    summary = summarize(record, window=args.window)
+    _write_outputs(args, record, summarize(record, window=args.window))
+    return 0
+
+
+def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
     print(format_summary(summary))
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
@@ -89,7 +93,94 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         plot_run(record, args.plot, summary=summary)
         log.info("wrote %s", args.plot)
-    return 0
+
+
+def _mesh(args: argparse.Namespace, scenario_name: str, mode: str) -> Any:
+    from cloverleaf.processes import MeshOptions
+
+    return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
+                       connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
+                       lease_ms=getattr(args, "lease_ms", None))
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from cloverleaf.processes import serve_sim
+    from sim.node import SimConfig
+
+    scenario = load_scenario(args.scenario)
+    if args.scheme:
+        scenario = scenario.with_scheme(args.scheme)
+    mesh = _mesh(args, scenario.name, "router")
+    if not mesh.listen and not mesh.zenoh_config:
+        mesh = type(mesh)(**{**mesh.__dict__, "listen": ("tcp/127.0.0.1:7447",)})
+    cfg = SimConfig(mission=mesh.mission, clock=args.clock, speed=args.speed, scheme=scenario.planner.scheme,
+                    consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=args.plan_timeout,
+                    ready_timeout_s=args.ready_timeout)
+    return serve_sim(scenario, mesh, cfg, args.record, args.progress)
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    from agents.node import AgentConfig
+    from cloverleaf.processes import serve_agent
+
+    scenario = load_scenario(args.scenario)
+    if args.scheme:
+        scenario = scenario.with_scheme(args.scheme)
+    scenario.vehicle(args.id)  # a clear error for an unknown id
+    mesh = _mesh(args, scenario.name, "peer")
+    if not mesh.connect and not mesh.zenoh_config:
+        mesh = type(mesh)(**{**mesh.__dict__, "connect": ("tcp/127.0.0.1:7447",)})
+    ps = scenario.planner
+    cfg = AgentConfig(vehicle_id=args.id, mission=mesh.mission, team=tuple(v.id for v in scenario.vehicles),
+                      planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
+                      consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait)
+    return serve_agent(cfg, mesh)
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from cloverleaf.processes import MeshOptions, serve_router
+
+    listen = tuple(args.listen) or (() if args.zenoh_config else ("tcp/127.0.0.1:7447",))
+    mesh = MeshOptions(mission="router", mode="router", connect=tuple(args.connect), listen=listen,
+                       zenoh_config=args.zenoh_config)
+    return serve_router(mesh)
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from cloverleaf.launch import LaunchConfig, LaunchError, launch
+    from sim.summary import summarize
+
+    cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
+                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout)
+    try:
+        record, failures = launch(cfg)
+    except LaunchError as exc:
+        print(f"cloverleaf launch: {exc}", file=sys.stderr)
+        return 1
+    summary = summarize(record, window=args.window)
+    summary["mesh"] = {**record.extra, "failures": failures}
+    _write_outputs(args, record, summary)
+    for who, why in failures.items():
+        print(f"cloverleaf launch: {who} {why}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def _add_mesh_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("mesh (Zenoh)")
+    g.add_argument("--mission", help="mission name prefixing every key (default: the scenario's name)")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.1:7447 (repeatable)")
+    g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    g.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 configuration; the options above override it")
+    g.add_argument("--mode", choices=["peer", "client", "router"], help="Zenoh mode (default depends on the process)")
+
+
+def _add_clock_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep",
+                   help="lockstep: the simulator waits for each cycle's plans (reproducible); "
+                        "realtime: wall clock x --speed, plans take effect when they arrive")
+    p.add_argument("--scheme", choices=SCHEMES, help="override the scenario's coordination scheme")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -108,6 +199,46 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--window", type=_window, metavar="A:B", help="also report coverage over mission time A..B s")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+
+    launch = sub.add_parser("launch", help="start the simulator and one agent process per vehicle on this machine")
+    launch.add_argument("scenario")
+    _add_clock_args(launch)
+    launch.add_argument("--speed", type=float, default=1.0, help="realtime clock: simulated seconds per wall second")
+    launch.add_argument("--json", metavar="FILE")
+    launch.add_argument("--plot", metavar="FILE.png")
+    launch.add_argument("--window", type=_window, metavar="A:B")
+    launch.add_argument("--timeout", type=float, metavar="S", help="wall-time limit for the whole mission")
+    launch.add_argument("--child-log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    launch.add_argument("--quiet", action="store_true")
+    launch.set_defaults(func=cmd_launch)
+
+    simp = sub.add_parser("sim", help="the simulator process: truth, states, target fixes; flies the agents' plans")
+    simp.add_argument("scenario")
+    _add_clock_args(simp)
+    simp.add_argument("--speed", type=float, default=1.0)
+    simp.add_argument("--record", metavar="FILE", help="write the run record (JSON) at the end")
+    simp.add_argument("--progress", action="store_true", help="print 'progress T' lines on stdout")
+    simp.add_argument("--plan-timeout", type=float, default=10.0, metavar="S",
+                      help="lockstep: longest wall wait for a cycle's plans")
+    simp.add_argument("--ready-timeout", type=float, default=180.0, metavar="S",
+                      help="longest wait for every agent to report ready")
+    _add_mesh_args(simp)
+    simp.set_defaults(func=cmd_sim)
+
+    agent = sub.add_parser("agent", help="one aircraft's planner; needs only the scenario file and the mesh")
+    agent.add_argument("--id", required=True, help="vehicle id in the scenario, e.g. uav1")
+    agent.add_argument("scenario")
+    _add_clock_args(agent)
+    agent.add_argument("--peer-wait", type=float, default=2.0, metavar="S",
+                       help="lockstep: longest wall wait for a peer's plan in one round")
+    _add_mesh_args(agent)
+    agent.set_defaults(func=cmd_agent)
+
+    router = sub.add_parser("router", help="a Zenoh router hosted in Python, for agents on several hosts")
+    router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    router.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
+    router.add_argument("--zenoh-config", metavar="FILE")
+    router.set_defaults(func=cmd_router)
     return parser
 
 

@@ -16,7 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cloverleaf.models import footprint_ne  # noqa: E402
-from sim.closed_loop import RunRecord, view_matrix  # noqa: E402
+from sim.record import RunRecord  # noqa: E402
+from sim.summary import view_matrix  # noqa: E402
 
 
 def _runs(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:

@@ -1,0 +1,270 @@
+"""One aircraft's agent process: planner + mesh I/O + clock.
+
+Transport callbacks only enqueue raw bytes; this thread decodes (a malformed message is
+counted and dropped), keeps the latest states, target fixes and peer plans, and decides
+when to plan:
+
+- lockstep: on the simulator's tick for cycle k. `sequential` waits (bounded) for the
+  cycle-k plans of the agents before it in priority order; `consensus` plans round 0 at
+  once from the previous cycle's plans, then each later round from the previous round's.
+- realtime: on its own schedule in mission time, read from the time stamps of its state
+  messages; in `sequential` the agents' schedules are offset by priority, so each sees
+  its predecessors' fresh plans. Nothing waits.
+
+A peer whose plan is missing, late or stale simply contributes no coverage.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.plan import Plan
+from agents.planner import PlannerConfig
+from agents.runtime import PlanningAgent
+from coordinator.schemes import consensus_updates
+from protocol.codec import ProtocolError, decode, encode
+from protocol.keys import Keys
+from protocol.messages import PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from protocol.transport import Transport
+
+log = logging.getLogger(__name__)
+
+CLOCKS = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True, kw_only=True)
+class AgentConfig:
+    vehicle_id: str
+    mission: str
+    team: tuple[str, ...]  # every vehicle, in priority order
+    planner: PlannerConfig
+    replan_s: float = 2.0
+    scheme: str = "sequential"
+    consensus_rounds: int = 2
+    clock: str = "lockstep"
+    peer_wait_s: float = 2.0  # lockstep: longest wall wait for a peer's plan in one round
+    stale_after_s: float = 10.0  # a peer plan that started longer ago than this is ignored
+    queue_size: int = 10000
+
+    @property
+    def position(self) -> int:
+        return self.team.index(self.vehicle_id)
+
+    @property
+    def peers(self) -> tuple[str, ...]:
+        return tuple(v for v in self.team if v != self.vehicle_id)
+
+
+@dataclass
+class _Round:
+    cycle: int
+    t_s: float
+    round: int
+    since: float  # wall time this round started waiting
+
+
+class AgentNode:
+    def __init__(self, cfg: AgentConfig, transport: Transport) -> None:
+        if cfg.vehicle_id not in cfg.team:
+            raise ValueError(f"{cfg.vehicle_id!r} is not in the team {cfg.team}")
+        self.cfg = cfg
+        self.keys = Keys(cfg.mission)
+        self.transport = transport
+        self.agent = PlanningAgent(cfg.vehicle_id, cfg.planner, cfg.replan_s)
+        self.inbox: queue.Queue[tuple[str, bytes]] = queue.Queue(maxsize=cfg.queue_size)
+        self.stop_event = threading.Event()
+        self.seq = 0
+        self.dropped = 0
+        self.late_peer_plans = 0
+        self.state: StateMsg | None = None
+        self.tracks: dict[str, TargetMsg] = {}
+        self.history: dict[str, deque[PlanMsg]] = {p: deque(maxlen=16) for p in cfg.peers}
+        self.pending: _Round | None = None
+        self.finished = False
+        self.next_plan_t: float | None = None
+        self.own_plans: dict[tuple[int, int], Plan] = {}
+        self.cycle = 0
+        for expr in (self.keys.plan(), self.keys.state(cfg.vehicle_id), self.keys.target(), self.keys.tick()):
+            transport.subscribe(expr, self._enqueue)
+
+    # -- transport thread -----------------------------------------------------------
+    def _enqueue(self, key: str, payload: bytes) -> None:
+        try:
+            self.inbox.put_nowait((key, payload))
+        except queue.Full:
+            self.dropped += 1
+
+    # -- agent thread ---------------------------------------------------------------
+    def _next_seq(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def publish_status(self, state: str, note: str = "") -> None:
+        st = self.agent.stats
+        final = state == "final"
+        msg = StatusMsg(
+            sender=self.cfg.vehicle_id, seq=self._next_seq(), t_s=self.state.t_s if self.state else 0.0,
+            state=state, replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
+            dropped_messages=self.dropped, late_peer_plans=self.late_peer_plans,
+            solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
+            iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0), note=note,
+        )
+        self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
+
+    def handle(self, key: str, payload: bytes) -> None:
+        try:
+            msg = decode(payload)
+        except ProtocolError as exc:
+            self.dropped += 1
+            log.debug("dropped malformed message on %s: %s", key, exc)
+            return
+        if isinstance(msg, PlanMsg):
+            if msg.sender == self.cfg.vehicle_id or msg.sender not in self.cfg.team:
+                return
+            if self.keys.last_segment(key) != msg.sender:
+                self.dropped += 1  # a plan must come on its sender's own key
+                return
+            self.history[msg.sender].append(msg)
+        elif isinstance(msg, StateMsg):
+            if msg.vehicle == self.cfg.vehicle_id and (self.state is None or msg.t_s >= self.state.t_s):
+                self.state = msg
+        elif isinstance(msg, TargetMsg):
+            prev_t = self.tracks.get(msg.target)
+            if prev_t is None or msg.t_s >= prev_t.t_s:
+                self.tracks[msg.target] = msg
+        elif isinstance(msg, TickMsg):
+            if msg.final:
+                self.finished = True
+            elif self.cfg.clock == "lockstep" and (self.pending is None or msg.cycle > self.pending.cycle):
+                self.pending = _Round(msg.cycle, msg.t_s, 0, time.monotonic())
+                self.cycle = msg.cycle
+
+    def _has_plan(self, peer: str, cycle: int, round_: int) -> bool:
+        return any(m.cycle == cycle and m.round == round_ for m in self.history.get(peer, ()))
+
+    def _peer_plans(self, t0_s: float, cycle: int, round_: int | None) -> list[Plan]:
+        """Each peer's plan for (cycle, round) where it has arrived, else its newest plan
+        from an earlier cycle (round None: only earlier cycles — a Jacobi round). A plan
+        that is stale or already over is ignored: that peer contributes no coverage."""
+        plans = []
+        for pid in self.cfg.peers:
+            hist = self.history.get(pid, ())
+            exact = [m for m in hist if round_ is not None and m.cycle == cycle and m.round == round_]
+            older = [m for m in hist if m.cycle < cycle]
+            msg = exact[-1] if exact else max(older, key=lambda m: (m.cycle, m.round, m.seq), default=None)
+            if msg is None:
+                continue
+            if t0_s - msg.t_s > self.cfg.stale_after_s or msg.t_nodes_s[-1] <= t0_s:
+                self.late_peer_plans += 1
+                continue
+            plans.append(msg.to_plan())
+        return plans[: self.cfg.planner.n_peer_slots]
+
+    def _plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None:
+        assert self.state is not None
+        tracks = [self.tracks[t].to_track() for t in sorted(self.tracks)]
+        plan = self.agent.replan(self.state.state, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers)
+        fallback = self.agent.last_result is not None and plan is not self.agent.last_result.plan
+        self.own_plans[(cycle, round_)] = plan
+        self._publish_plan(plan, cycle, round_, fallback)
+
+    def _publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
+        msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
+                                fallback=fallback)
+        self.transport.publish(self.keys.plan(self.cfg.vehicle_id), encode(msg))
+
+    def _have_inputs(self, t_s: float) -> bool:
+        return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and len(self.tracks) >= self.cfg.planner.n_targets
+
+    def _lockstep_step(self) -> None:
+        r = self.pending
+        if r is None:
+            return
+        waited = time.monotonic() - r.since
+        if not self._have_inputs(r.t_s):
+            if waited > self.cfg.peer_wait_s and self.state is not None and self.tracks:
+                log.warning("%s cycle %d: no state for t=%.1f s after %.1f s; using t=%.1f s", self.cfg.vehicle_id,
+                            r.cycle, r.t_s, waited, self.state.t_s)
+            else:
+                return
+        sequential = self.cfg.scheme == "sequential"
+        if sequential:
+            waiting_for = [p for p in self.cfg.team[: self.cfg.position] if not self._has_plan(p, r.cycle, 0)]
+        elif r.round == 0:
+            waiting_for = []
+        else:
+            waiting_for = [p for p in self.cfg.peers if not self._has_plan(p, r.cycle, r.round - 1)]
+        if waiting_for and waited < self.cfg.peer_wait_s:
+            return
+        if waiting_for:
+            log.warning("%s cycle %d round %d: no plan from %s after %.1f s; planning without it",
+                        self.cfg.vehicle_id, r.cycle, r.round, ",".join(waiting_for), waited)
+        t0 = r.t_s
+        if sequential:
+            self._plan_and_publish(t0, self._peer_plans(t0, r.cycle, 0), r.cycle, 0)
+            self.pending = None
+            return
+        if r.round == 0:
+            self._plan_and_publish(t0, self._peer_plans(t0, r.cycle, None), r.cycle, 0)
+        elif consensus_updates(r.round, self.cfg.position):
+            self._plan_and_publish(t0, self._peer_plans(t0, r.cycle, r.round - 1), r.cycle, r.round)
+        else:
+            self._publish_plan(self.own_plans[(r.cycle, r.round - 1)], r.cycle, r.round)
+            self.own_plans[(r.cycle, r.round)] = self.own_plans[(r.cycle, r.round - 1)]
+        if r.round + 1 >= self.cfg.consensus_rounds:
+            self.pending = None
+        else:
+            self.pending = _Round(r.cycle, r.t_s, r.round + 1, time.monotonic())
+        for k in [k for k in self.own_plans if k[0] < r.cycle - 1]:
+            del self.own_plans[k]
+
+    def _realtime_step(self) -> None:
+        if self.state is None or len(self.tracks) < self.cfg.planner.n_targets:
+            return
+        t = self.state.t_s
+        if self.next_plan_t is None:
+            offset = self.cfg.position * self.cfg.replan_s / len(self.cfg.team) if self.cfg.scheme == "sequential" else 0.0
+            self.next_plan_t = offset + self.cfg.replan_s * math.floor(max(t - offset, 0.0) / self.cfg.replan_s)
+        if t + 1e-9 < self.next_plan_t:
+            return
+        self.cycle += 1
+        # every plan a peer has published counts: in realtime nothing is tied to a cycle
+        self._plan_and_publish(t, self._peer_plans(t, 1 << 60, None), self.cycle, 0)
+        while self.next_plan_t <= t + 1e-9:
+            self.next_plan_t += self.cfg.replan_s
+
+    def run(self, max_wall_s: float | None = None) -> None:
+        """Serve until the mission's final tick, `stop()`, or `max_wall_s`."""
+        start = time.monotonic()
+        self.publish_status("ready")
+        last_status = time.monotonic()
+        while not self.stop_event.is_set() and not self.finished:
+            if max_wall_s is not None and time.monotonic() - start > max_wall_s:
+                break
+            try:
+                key, payload = self.inbox.get(timeout=0.02)
+                self.handle(key, payload)
+                while True:  # drain what else has arrived before deciding
+                    key, payload = self.inbox.get_nowait()
+                    self.handle(key, payload)
+            except queue.Empty:
+                pass
+            if self.cfg.clock == "lockstep":
+                self._lockstep_step()
+            else:
+                self._realtime_step()
+            if time.monotonic() - last_status > 1.0:
+                self.publish_status("planning" if self.agent.stats.replans else "ready")
+                last_status = time.monotonic()
+        self.publish_status("final")
+
+    def stop(self) -> None:
+        self.stop_event.set()

@@ -1,0 +1,145 @@
+"""`cloverleaf launch`: the simulator and one agent process per vehicle, on this machine.
+
+The simulator runs as the Zenoh router on a free loopback port; every agent connects to
+it. The launcher shows the simulator's progress, and in every case — success, a failed
+child, Ctrl-C or SIGTERM — stops every child (SIGTERM, then SIGKILL after a grace
+period) before it returns. Afterwards it summarises the simulator's run record exactly
+as `cloverleaf run` does.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cloverleaf.processes import PARENT_ENV
+from cloverleaf.scenario import load_scenario
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LaunchConfig:
+    scenario: str
+    scheme: str | None = None
+    clock: str = "lockstep"
+    speed: float = 1.0
+    log_level: str = "warning"
+    timeout_s: float | None = None  # whole-mission wall limit (default: generous)
+    quiet: bool = False
+    grace_s: float = 5.0
+
+
+class LaunchError(RuntimeError):
+    pass
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _stop_all(procs: list[subprocess.Popen], grace_s: float) -> None:
+    for p in procs:
+        if p.poll() is None:
+            try:
+                p.send_signal(signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            log.warning("pid %d did not stop within %.0f s: killing it", p.pid, grace_s)
+            p.kill()
+            p.wait()
+
+
+def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict[str, Any]]:
+    """Run the mission; returns (RunRecord, failures) where failures names any child that
+    exited badly. Raises LaunchError if no record could be produced."""
+    from sim.record import load_record
+
+    scenario = load_scenario(cfg.scenario)  # a bad file stops us before any process starts
+    if cfg.scheme:
+        scenario = scenario.with_scheme(cfg.scheme)
+    scheme = scenario.planner.scheme
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    mission = f"{scenario.name}-{os.getpid()}"
+    workdir = Path(tempfile.mkdtemp(prefix="cloverleaf-launch-"))
+    record_file = Path(record_path) if record_path else workdir / "record.json"
+    base = [sys.executable, "-m", "cloverleaf.cli", "--log-level", cfg.log_level]
+    common = ["--mission", mission, "--clock", cfg.clock, "--scheme", scheme]
+    sim_cmd = base + ["sim", cfg.scenario, *common, "--listen", endpoint, "--speed", str(cfg.speed),
+                      "--record", str(record_file), "--progress"]
+    env = {**os.environ, PARENT_ENV: str(os.getpid())}
+    procs: list[subprocess.Popen] = []
+    names: dict[int, str] = {}
+    interrupted = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    failures: dict[str, Any] = {}
+    bar = None
+    try:
+        sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, text=True, env=env)
+        procs.append(sim)
+        names[sim.pid] = "sim"
+        line = ""
+        deadline = time.monotonic() + 60.0
+        while "ready" not in line:
+            line = sim.stdout.readline() if sim.stdout else ""
+            if not line and sim.poll() is not None:
+                raise LaunchError(f"simulator exited with code {sim.returncode} before it was ready")
+            if time.monotonic() > deadline:
+                raise LaunchError("simulator did not become ready within 60 s")
+        for v in scenario.vehicles:
+            cmd = base + ["agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint]
+            p = subprocess.Popen(cmd, env=env)
+            procs.append(p)
+            names[p.pid] = v.id
+        from tqdm import tqdm
+
+        bar = tqdm(total=scenario.duration_s, unit="sim s", disable=cfg.quiet, file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]")
+        limit = cfg.timeout_s or 300.0 + 5.0 * scenario.duration_s / max(cfg.speed, 1e-3)
+        wall0 = time.monotonic()
+        assert sim.stdout is not None
+        for line in sim.stdout:
+            if line.startswith("progress "):
+                bar.update(min(float(line.split()[1]), bar.total) - bar.n)
+            if time.monotonic() - wall0 > limit:
+                failures["launcher"] = f"mission exceeded its wall-time limit of {limit:.0f} s"
+                break
+        sim.wait(timeout=30)
+    except KeyboardInterrupt:
+        failures["launcher"] = "interrupted (SIGINT/SIGTERM)"
+    finally:
+        if bar is not None:
+            bar.close()
+        _stop_all(procs, cfg.grace_s)
+        for s, h in old.items():
+            signal.signal(s, h)
+    for p in procs:
+        if p.returncode not in (0, -signal.SIGTERM, 130, None):
+            failures[names[p.pid]] = f"exited with code {p.returncode}"
+    if interrupted.is_set() and not record_file.exists():
+        raise LaunchError("interrupted before the simulator wrote its record")
+    if not record_file.exists():
+        raise LaunchError(f"no run record: {failures or 'simulator wrote nothing'}")
+    return load_record(record_file, scenario), failures

@@ -1,0 +1,196 @@
+"""The one wire codec: versioned msgpack, validated on the way in.
+
+    encode(msg) -> bytes          decode(bytes) -> msg
+
+Layout: a msgpack map {"v": version, "type": name, "sender", "seq", "t_s", ...fields}.
+Arrays travel as lists of floats. `decode` rejects — with `ProtocolError`, and nothing
+else — anything that is not exactly a known message: wrong version or type, missing or
+extra fields, wrong types, wrong array shapes, NaN or infinity. Version 1 is current;
+golden files under tests/golden/ keep it decodable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from typing import Any, Callable
+
+import msgpack
+import numpy as np
+
+from protocol.messages import AGENT_STATES, Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+
+VERSION = 1
+SUPPORTED_VERSIONS = (1,)
+MAX_MESSAGE_BYTES = 1 << 20
+MAX_NODES = 1000
+MAX_TEXT = 256
+
+
+class ProtocolError(ValueError):
+    """A message could not be decoded; the text says what is wrong with it."""
+
+
+TYPES: dict[str, type] = {"plan": PlanMsg, "state": StateMsg, "target": TargetMsg, "tick": TickMsg, "status": StatusMsg}
+NAMES = {cls: name for name, cls in TYPES.items()}
+
+
+# ---------------------------------------------------------------------------- encode
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.astype(float).tolist()
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def encode(msg: Message) -> bytes:
+    name = NAMES.get(type(msg))
+    if name is None:
+        raise ProtocolError(f"cannot encode {type(msg).__name__}: not a protocol message")
+    body: dict[str, Any] = {"v": VERSION, "type": name}
+    for f in fields(msg):
+        body[f.name] = _plain(getattr(msg, f.name))
+    return msgpack.packb(body, use_bin_type=True)
+
+
+# ---------------------------------------------------------------------------- decode
+
+
+def _finite(name: str, x: float) -> float:
+    if not math.isfinite(x):
+        raise ProtocolError(f"field {name!r} is not finite: {x!r}")
+    return x
+
+
+def _float(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ProtocolError(f"field {name!r} must be a number, got {type(v).__name__}")
+    return _finite(name, float(v))
+
+
+def _int(name: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ProtocolError(f"field {name!r} must be an integer, got {type(v).__name__}")
+    if not 0 <= v < 1 << 62:
+        raise ProtocolError(f"field {name!r} out of range: {v}")
+    return v
+
+
+def _bool(name: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ProtocolError(f"field {name!r} must be a boolean, got {type(v).__name__}")
+    return v
+
+
+def _text(name: str, v: Any) -> str:
+    if not isinstance(v, str):
+        raise ProtocolError(f"field {name!r} must be a string, got {type(v).__name__}")
+    if len(v) > MAX_TEXT:
+        raise ProtocolError(f"field {name!r} longer than {MAX_TEXT} characters")
+    return v
+
+
+def _ident(name: str, v: Any) -> str:
+    v = _text(name, v)
+    if not v or not all(c.isalnum() or c in "_-" for c in v):
+        raise ProtocolError(f"field {name!r} must be a non-empty identifier [A-Za-z0-9_-], got {v!r}")
+    return v
+
+
+def _array(name: str, v: Any, shape: tuple[int | None, ...]) -> np.ndarray:
+    if not isinstance(v, list):
+        raise ProtocolError(f"field {name!r} must be an array, got {type(v).__name__}")
+    try:
+        arr = np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ProtocolError(f"field {name!r} is not a numeric array of shape {shape}") from None
+    if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape)):
+        raise ProtocolError(f"field {name!r} has shape {arr.shape}, expected {shape}")
+    if any(isinstance(x, bool) for x in np.ravel(np.array(v, dtype=object))):
+        raise ProtocolError(f"field {name!r} contains booleans")
+    if not np.all(np.isfinite(arr)):
+        raise ProtocolError(f"field {name!r} contains NaN or infinity")
+    return arr
+
+
+def _pair(name: str, v: Any) -> tuple[float, float]:
+    a = _array(name, v, (2,))
+    return float(a[0]), float(a[1])
+
+
+Check = Callable[[str, Any], Any]
+
+SCHEMA: dict[str, dict[str, Check]] = {
+    "plan": {
+        "cycle": _int, "round": _int,
+        "t_nodes_s": lambda n, v: _array(n, v, (None,)),
+        "states": lambda n, v: _array(n, v, (None, 4)),
+        "controls": lambda n, v: _array(n, v, (None, 2)),
+        "wind_ne_m_s": _pair, "alt_m": _float,
+        "camera": lambda n, v: tuple(float(x) for x in _array(n, v, (3,))),
+        "fallback": _bool,
+    },
+    "state": {
+        "vehicle": _ident, "state": lambda n, v: _array(n, v, (4,)), "bank_rad": _float, "wind_ne_m_s": _pair,
+    },
+    "target": {"target": _ident, "pos_ne_m": _pair, "vel_ne_m_s": _pair},
+    "tick": {"cycle": _int, "final": _bool},
+    "status": {
+        "state": _text, "replans": _int, "failed_solves": _int, "fallbacks": _int, "dropped_messages": _int,
+        "late_peer_plans": _int, "solve_ms": lambda n, v: _array(n, v, (None,)),
+        "iterations": lambda n, v: _array(n, v, (None,)), "note": _text,
+    },
+}
+HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
+
+
+def _semantic(name: str, values: dict[str, Any]) -> None:
+    """Cross-field rules a well-formed message must also satisfy."""
+    if name == "plan":
+        n = len(values["t_nodes_s"])
+        if not 2 <= n <= MAX_NODES:
+            raise ProtocolError(f"plan has {n} nodes, expected 2..{MAX_NODES}")
+        if values["states"].shape[0] != n or values["controls"].shape[0] != n:
+            raise ProtocolError("plan arrays disagree on the number of nodes")
+        if np.any(np.diff(values["t_nodes_s"]) <= 0):
+            raise ProtocolError("plan node times must increase")
+        if values["alt_m"] <= 0 or min(values["camera"]) <= 0:
+            raise ProtocolError("plan altitude and camera parameters must be positive")
+        if np.any(values["states"][:, 2] <= 0):
+            raise ProtocolError("plan airspeeds must be positive")
+    if name == "status" and values["state"] not in AGENT_STATES:
+        raise ProtocolError(f"status state must be one of {AGENT_STATES}, got {values['state']!r}")
+
+
+def decode(data: bytes) -> Message:
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise ProtocolError(f"expected bytes, got {type(data).__name__}")
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise ProtocolError(f"message of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}")
+    try:
+        raw = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True, max_bin_len=0, max_ext_len=0)
+    except Exception as exc:  # msgpack raises several types for malformed input
+        raise ProtocolError(f"not a msgpack message: {type(exc).__name__}: {exc}") from None
+    if not isinstance(raw, dict):
+        raise ProtocolError(f"message must be a map, got {type(raw).__name__}")
+    version = raw.get("v")
+    if version not in SUPPORTED_VERSIONS or isinstance(version, bool):
+        raise ProtocolError(f"unsupported protocol version {version!r} (supported: {SUPPORTED_VERSIONS})")
+    name = raw.get("type")
+    if not isinstance(name, str) or name not in SCHEMA:
+        raise ProtocolError(f"unknown message type {name!r}")
+    spec = {**HEADER, **SCHEMA[name]}
+    keys = set(raw) - {"v", "type"}
+    missing, extra = set(spec) - keys, keys - set(spec)
+    if missing:
+        raise ProtocolError(f"{name} message is missing field(s) {sorted(missing)}")
+    if extra:
+        raise ProtocolError(f"{name} message has unknown field(s) {sorted(map(str, extra))}")
+    values = {k: check(k, raw[k]) for k, check in spec.items()}
+    _semantic(name, values)
+    return TYPES[name](**values)

@@ -1,0 +1,49 @@
+"""Zenoh key expressions, all built here. One mission name prefixes every key, so two
+missions sharing a mesh (or a router) never see each other's messages."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+def check_name(kind: str, name: str) -> str:
+    if not _NAME.match(name):
+        raise ValueError(f"{kind} name must be 1-64 characters of [A-Za-z0-9_-], got {name!r}")
+    return name
+
+
+@dataclass(frozen=True)
+class Keys:
+    mission: str
+
+    def __post_init__(self) -> None:
+        check_name("mission", self.mission)
+
+    @property
+    def prefix(self) -> str:
+        return f"cloverleaf/{self.mission}"
+
+    def plan(self, vehicle: str = "*") -> str:
+        return f"{self.prefix}/plan/{vehicle}"
+
+    def state(self, vehicle: str = "*") -> str:
+        return f"{self.prefix}/state/{vehicle}"
+
+    def target(self, target: str = "*") -> str:
+        return f"{self.prefix}/target/{target}"
+
+    def tick(self) -> str:
+        return f"{self.prefix}/tick"
+
+    def status(self, agent: str = "*") -> str:
+        return f"{self.prefix}/status/{agent}"
+
+    def alive(self, agent: str = "*") -> str:
+        return f"{self.prefix}/alive/{agent}"
+
+    def last_segment(self, key: str) -> str:
+        """The vehicle/agent/target name a concrete key ends with."""
+        return key.rsplit("/", 1)[-1]

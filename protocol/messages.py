@@ -1,0 +1,110 @@
+"""Wire message types. Every message carries: sender, seq (per-sender counter) and t_s
+(mission time it refers to). Arrays are NumPy; the codec checks shapes and finiteness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.plan import Plan, TargetTrack
+from cloverleaf.models import Camera
+
+AGENT_STATES = ("starting", "ready", "planning", "final", "stopping")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanMsg:
+    """A planned trajectory: what a peer needs to evaluate the sender's path and view.
+
+    cycle/round identify the coordination step it answers (lockstep); `fallback` says the
+    sender is flying an older plan because its solve failed."""
+
+    sender: str
+    seq: int
+    t_s: float
+    cycle: int
+    round: int
+    t_nodes_s: np.ndarray  # (n,)
+    states: np.ndarray  # (n, 4) north_m, east_m, speed_m_s, heading_rad
+    controls: np.ndarray  # (n, 2) accel_m_s2, bank_rad
+    wind_ne_m_s: tuple[float, float]
+    alt_m: float
+    camera: tuple[float, float, float]  # width_px, height_px, focal_px
+    fallback: bool = False
+
+    def to_plan(self) -> Plan:
+        w, h, f = self.camera
+        return Plan(self.t_nodes_s, self.states, self.controls, self.wind_ne_m_s, self.alt_m,
+                    Camera(width_px=w, height_px=h, focal_px=f))
+
+    @staticmethod
+    def from_plan(plan: Plan, *, sender: str, seq: int, cycle: int, round: int, fallback: bool = False) -> PlanMsg:
+        cam = plan.camera
+        return PlanMsg(sender=sender, seq=seq, t_s=plan.start_s, cycle=cycle, round=round,
+                       t_nodes_s=np.asarray(plan.t_s, dtype=float), states=np.asarray(plan.states, dtype=float),
+                       controls=np.asarray(plan.controls, dtype=float),
+                       wind_ne_m_s=(float(plan.wind_ne_m_s[0]), float(plan.wind_ne_m_s[1])), alt_m=float(plan.alt_m),
+                       camera=(float(cam.width_px), float(cam.height_px), float(cam.focal_px)), fallback=fallback)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StateMsg:
+    """One vehicle's state at mission time t_s, and the wind the planner should assume."""
+
+    sender: str
+    seq: int
+    t_s: float
+    vehicle: str
+    state: np.ndarray  # (4,) north_m, east_m, speed_m_s, heading_rad
+    bank_rad: float
+    wind_ne_m_s: tuple[float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetMsg:
+    """A target fix: position and velocity (NED) at mission time t_s."""
+
+    sender: str
+    seq: int
+    t_s: float
+    target: str
+    pos_ne_m: tuple[float, float]
+    vel_ne_m_s: tuple[float, float]
+
+    def to_track(self) -> TargetTrack:
+        return TargetTrack(self.pos_ne_m, self.vel_ne_m_s, self.t_s)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TickMsg:
+    """Lockstep clock: the simulator is at a replan instant (cycle) and waits for plans.
+    `final` ends the mission."""
+
+    sender: str
+    seq: int
+    t_s: float
+    cycle: int
+    final: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class StatusMsg:
+    """An agent's health and counters; the final one carries its solve times."""
+
+    sender: str
+    seq: int
+    t_s: float
+    state: str
+    replans: int = 0
+    failed_solves: int = 0
+    fallbacks: int = 0
+    dropped_messages: int = 0
+    late_peer_plans: int = 0
+    solve_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    iterations: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    note: str = ""
+
+
+Message = PlanMsg | StateMsg | TargetMsg | TickMsg | StatusMsg

@@ -1,0 +1,108 @@
+"""Zenoh sessions: the only module that imports zenoh.
+
+Defaults suit a laptop: peer mode, multicast scouting off, loopback endpoints given
+explicitly, so nothing outside the machine is touched. For several hosts pass
+`connect`/`listen` endpoints (e.g. tcp/10.0.0.5:7447) or a Zenoh JSON5 config file,
+whose settings the explicit options then override. Always `close()` a session: an
+unclosed one keeps the process from exiting.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from protocol.transport import Callback, LivelinessCallback
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ZenohSettings:
+    mode: str = "peer"  # "peer", "client" or "router"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+    multicast_scouting: bool = False
+    lease_ms: int | None = None
+    extra: dict[str, str] = field(default_factory=dict)  # json5 path -> json5 value
+
+
+def build_config(s: ZenohSettings) -> zenoh.Config:
+    if s.config_file:
+        path = Path(s.config_file)
+        if not path.exists():
+            raise FileNotFoundError(f"zenoh config file {path} does not exist")
+        cfg = zenoh.Config.from_file(str(path))
+    else:
+        cfg = zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(s.mode))
+    if not s.config_file or not s.multicast_scouting:
+        cfg.insert_json5("scouting/multicast/enabled", json.dumps(s.multicast_scouting))
+    if s.connect:
+        cfg.insert_json5("connect/endpoints", json.dumps(list(s.connect)))
+    if s.listen:
+        cfg.insert_json5("listen/endpoints", json.dumps(list(s.listen)))
+    elif not s.config_file and s.mode != "client":
+        # never listen on every interface unless asked to
+        cfg.insert_json5("listen/endpoints", json.dumps(["tcp/127.0.0.1:0"]))
+    if s.lease_ms is not None:
+        cfg.insert_json5("transport/link/tx/lease", str(int(s.lease_ms)))
+        cfg.insert_json5("transport/link/tx/keep_alive", "4")
+    for key, value in s.extra.items():
+        cfg.insert_json5(key, value)
+    return cfg
+
+
+class ZenohTransport:
+    """One Zenoh session with cached publishers; implements `protocol.transport.Transport`."""
+
+    def __init__(self, settings: ZenohSettings) -> None:
+        self.settings = settings
+        self._session = zenoh.open(build_config(settings))
+        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._subs: list[object] = []
+        self._tokens: list[object] = []
+        self._closed = False
+
+    @property
+    def zid(self) -> str:
+        return str(self._session.info.zid())
+
+    def publish(self, key: str, payload: bytes) -> None:
+        pub = self._pubs.get(key)
+        if pub is None:
+            # Block rather than drop under congestion: a lost plan costs coverage.
+            pub = self._session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK, express=True
+            )
+            self._pubs[key] = pub
+        pub.put(payload)
+
+    def subscribe(self, key_expr: str, callback: Callback) -> None:
+        def handler(sample: zenoh.Sample) -> None:
+            callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        self._subs.append(self._session.declare_subscriber(key_expr, handler))
+
+    def declare_token(self, key: str) -> None:
+        self._tokens.append(self._session.liveliness().declare_token(key))
+
+    def watch_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None:
+        def handler(sample: zenoh.Sample) -> None:
+            callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+        self._subs.append(self._session.liveliness().declare_subscriber(key_expr, handler, history=True))
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._session.close()
+        except Exception as exc:  # closing twice or after a crash must not mask the cause
+            log.debug("closing zenoh session: %s", exc)

@@ -1,0 +1,248 @@
+"""The simulator process: owns the truth, publishes states and target fixes, flies plans.
+
+- lockstep: at each replan instant publish states, fixes, then a tick; wait (bounded by
+  `plan_timeout_s` of wall time) for every agent's plan for that cycle; fly the replan
+  period; repeat. Runs as fast as the solves allow and is reproducible.
+- realtime: the mission clock is the wall clock times `speed`; states go out every
+  simulator step; each plan takes effect when it arrives. Nobody waits.
+
+A vehicle whose agent sent nothing keeps flying its last plan (or straight and level).
+At the end it sends a final tick, collects the agents' final status (solve times) and
+writes a run record for the launcher.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from agents.plan import Plan
+from agents.runtime import SolveStats
+from cloverleaf.scenario import Scenario
+from protocol.codec import ProtocolError, decode, encode
+from protocol.keys import Keys
+from protocol.messages import PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from protocol.transport import Transport
+from sim.record import Recorder, RunRecord
+from sim.world import World
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    mission: str
+    clock: str = "lockstep"
+    speed: float = 1.0
+    scheme: str = "sequential"
+    consensus_rounds: int = 2
+    plan_timeout_s: float = 10.0  # lockstep: longest wall wait for the cycle's plans
+    ready_timeout_s: float = 180.0  # how long to wait for agents at start (first compile)
+    final_status_timeout_s: float = 3.0
+
+
+@dataclass
+class SimCounters:
+    dropped_messages: int = 0
+    missing_plans: int = 0
+    plans_received: int = 0
+    plan_latency_s: list[float] = field(default_factory=list)
+
+
+class SimNode:
+    def __init__(self, scenario: Scenario, cfg: SimConfig, transport: Transport) -> None:
+        self.scenario, self.cfg, self.transport = scenario, cfg, transport
+        self.keys = Keys(cfg.mission)
+        self.team = tuple(v.id for v in scenario.vehicles)
+        self.world = World(scenario)
+        self.inbox: queue.Queue[tuple[str, bytes, float]] = queue.Queue(maxsize=100000)
+        self.stop_event = threading.Event()
+        self.counters = SimCounters()
+        self.status: dict[str, StatusMsg] = {}
+        self.plans: dict[str, Plan] = {}
+        self.plan_msgs: dict[str, PlanMsg] = {}
+        self.first_plans: dict[str, Plan] = {}
+        self.cycle_plans: dict[tuple[str, int, int], Plan] = {}
+        self.seq = 0
+        transport.subscribe(self.keys.plan(), self._enqueue)
+        transport.subscribe(self.keys.status(), self._enqueue)
+
+    def _enqueue(self, key: str, payload: bytes) -> None:
+        try:
+            self.inbox.put_nowait((key, payload, time.monotonic()))
+        except queue.Full:
+            self.counters.dropped_messages += 1
+
+    def _next_seq(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    # -- inbound --------------------------------------------------------------------
+    def _handle(self, key: str, payload: bytes) -> None:
+        try:
+            msg = decode(payload)
+        except ProtocolError as exc:
+            self.counters.dropped_messages += 1
+            log.debug("dropped malformed message on %s: %s", key, exc)
+            return
+        if isinstance(msg, PlanMsg) and msg.sender in self.team and self.keys.last_segment(key) == msg.sender:
+            plan = msg.to_plan()
+            self.counters.plans_received += 1
+            self.cycle_plans[(msg.sender, msg.cycle, msg.round)] = plan
+            if self.cfg.clock == "realtime":
+                prev = self.plan_msgs.get(msg.sender)
+                if prev is None or msg.seq > prev.seq:
+                    self._adopt(msg.sender, plan, msg)
+        elif isinstance(msg, StatusMsg) and msg.sender in self.team and self.keys.last_segment(key) == msg.sender:
+            self.status[msg.sender] = msg
+
+    def _adopt(self, vid: str, plan: Plan, msg: PlanMsg | None = None) -> None:
+        self.plans[vid] = plan
+        self.first_plans.setdefault(vid, plan)
+        if msg is not None:
+            self.plan_msgs[vid] = msg
+
+    def _drain(self, timeout: float) -> None:
+        try:
+            key, payload, _ = self.inbox.get(timeout=timeout)
+            self._handle(key, payload)
+            while True:
+                key, payload, _ = self.inbox.get_nowait()
+                self._handle(key, payload)
+        except queue.Empty:
+            pass
+
+    # -- outbound -------------------------------------------------------------------
+    def publish_world(self) -> None:
+        w = self.world
+        for vid, veh in w.vehicles.items():
+            msg = StateMsg(sender="sim", seq=self._next_seq(), t_s=w.t_s, vehicle=vid, state=veh.x.copy(),
+                           bank_rad=veh.bank_rad, wind_ne_m_s=(float(w.wind_ne[0]), float(w.wind_ne[1])))
+            self.transport.publish(self.keys.state(vid), encode(msg))
+        for spec, track in zip(w.scenario.targets, w.tracks()):
+            msg = TargetMsg(sender="sim", seq=self._next_seq(), t_s=track.t_s, target=spec.id,
+                            pos_ne_m=track.pos_ne_m, vel_ne_m_s=track.vel_ne_m_s)
+            self.transport.publish(self.keys.target(spec.id), encode(msg))
+
+    def publish_tick(self, cycle: int, final: bool = False) -> None:
+        msg = TickMsg(sender="sim", seq=self._next_seq(), t_s=self.world.t_s, cycle=cycle, final=final)
+        self.transport.publish(self.keys.tick(), encode(msg))
+
+    # -- phases ---------------------------------------------------------------------
+    def wait_for_agents(self) -> list[str]:
+        """Wait until every agent reports ready; returns the ones that never did."""
+        deadline = time.monotonic() + self.cfg.ready_timeout_s
+        while time.monotonic() < deadline and not self.stop_event.is_set():
+            self._drain(0.05)
+            missing = [v for v in self.team if v not in self.status]
+            if not missing:
+                return []
+        missing = [v for v in self.team if v not in self.status]
+        if missing:
+            log.warning("starting without agents %s: no status within %.0f s", missing, self.cfg.ready_timeout_s)
+        return missing
+
+    def _controls(self) -> dict[str, Callable[[float], np.ndarray]]:
+        zero = lambda t: np.zeros(2)  # noqa: E731  straight and level until a plan arrives
+        return {vid: (self.plans[vid].control_at if vid in self.plans else zero) for vid in self.team}
+
+    def _run_lockstep(self, rec: Recorder, progress: Callable[[float], None] | None) -> None:
+        s = self.scenario
+        steps_per_cycle = int(round(s.planner.replan_s / s.step_s))
+        n_steps = int(round(s.duration_s / s.step_s))
+        final_round = 0 if self.cfg.scheme == "sequential" else self.cfg.consensus_rounds - 1
+        step, cycle = 0, 0
+        while step < n_steps and not self.stop_event.is_set():
+            self.publish_world()
+            self.publish_tick(cycle)
+            deadline = time.monotonic() + self.cfg.plan_timeout_s
+            while time.monotonic() < deadline and not self.stop_event.is_set():
+                if all((v, cycle, final_round) in self.cycle_plans for v in self.team):
+                    break
+                self._drain(0.01)
+            for vid in self.team:
+                plan = self.cycle_plans.get((vid, cycle, final_round))
+                if plan is None:
+                    self.counters.missing_plans += 1
+                    log.warning("cycle %d: no plan from %s within %.1f s; it keeps its last plan",
+                                cycle, vid, self.cfg.plan_timeout_s)
+                else:
+                    self._adopt(vid, plan)
+            for k in [k for k in self.cycle_plans if k[1] < cycle]:
+                del self.cycle_plans[k]
+            controls = self._controls()
+            for _ in range(min(steps_per_cycle, n_steps - step)):
+                self.world.step(controls)
+                step += 1
+                rec.sample()
+            cycle += 1
+            if progress:
+                progress(self.world.t_s)
+
+    def _run_realtime(self, rec: Recorder, progress: Callable[[float], None] | None) -> None:
+        s = self.scenario
+        n_steps = int(round(s.duration_s / s.step_s))
+        wall0 = time.monotonic()
+        self.publish_world()
+        last_progress = 0.0
+        for step in range(n_steps):
+            if self.stop_event.is_set():
+                break
+            # wait for this step's wall instant while serving the inbox
+            while True:
+                remaining = wall0 + self.world.t_s / self.cfg.speed - time.monotonic()
+                if remaining <= 0:
+                    break
+                self._drain(min(remaining, 0.01))
+            self._drain(0.0)
+            self.world.step(self._controls())
+            rec.sample()
+            self.publish_world()
+            if progress and self.world.t_s - last_progress >= 1.0:
+                progress(self.world.t_s)
+                last_progress = self.world.t_s
+
+    def run(self, progress: Callable[[float], None] | None = None) -> RunRecord:
+        wall0 = time.perf_counter()
+        self.wait_for_agents()
+        start = time.perf_counter()
+        rec = Recorder(self.world)
+        rec.sample()
+        if self.cfg.clock == "lockstep":
+            self._run_lockstep(rec, progress)
+        else:
+            self._run_realtime(rec, progress)
+        mission_wall = time.perf_counter() - start
+        self.publish_tick(0, final=True)
+        deadline = time.monotonic() + self.cfg.final_status_timeout_s
+        while time.monotonic() < deadline:
+            self._drain(0.02)
+            if all(self.status.get(v) is not None and self.status[v].state == "final" for v in self.team):
+                break
+        stats = {}
+        for vid in self.team:
+            st = self.status.get(vid)
+            if st is None or st.state != "final":
+                log.warning("no final status from %s: its solve statistics are missing", vid)
+                stats[vid] = SolveStats()
+                continue
+            stats[vid] = SolveStats(solve_times_s=[float(x) / 1e3 for x in st.solve_ms],
+                                    iterations=[int(x) for x in st.iterations], replans=st.replans,
+                                    failed_solves=st.failed_solves, fallbacks=st.fallbacks)
+        record = rec.finish(self.first_plans, stats, mission_wall)
+        record.extra.update({
+            "clock": self.cfg.clock, "speed": self.cfg.speed, "startup_s": start - wall0,
+            "sim_dropped_messages": self.counters.dropped_messages, "missing_plans": self.counters.missing_plans,
+            "agent_dropped_messages": {v: (self.status[v].dropped_messages if v in self.status else None)
+                                       for v in self.team},
+        })
+        return record
+
+    def stop(self) -> None:
+        self.stop_event.set()

@@ -1,0 +1,133 @@
+"""What a run leaves behind: sampled truth, first plans, agent statistics.
+
+The same record comes from the one-process loop and from the simulator process of a
+distributed launch (which writes it as JSON for the launcher to summarise).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.plan import Plan
+from agents.runtime import SolveStats
+from cloverleaf.models import Camera
+from cloverleaf.scenario import Scenario
+from sim.metrics import Track
+from sim.world import World
+
+
+@dataclass
+class RunRecord:
+    """Everything a summary, plot or report needs from one run."""
+
+    scenario: Scenario
+    t_s: np.ndarray
+    tracks: dict[str, Track]
+    target_ne: np.ndarray  # (n_targets, 2, m)
+    first_plans: dict[str, Plan]
+    stats: dict[str, SolveStats]
+    wall_s: float
+    limit_violations: dict[str, int] = field(default_factory=dict)
+    speed_saturations: dict[str, int] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)  # e.g. mesh figures of a launch
+
+
+class Recorder:
+    """Samples the world's truth at every simulator step."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.t: list[float] = []
+        self.x: dict[str, list[np.ndarray]] = {vid: [] for vid in world.vehicles}
+        self.bank: dict[str, list[float]] = {vid: [] for vid in world.vehicles}
+        self.tgt: list[np.ndarray] = []
+
+    def sample(self) -> None:
+        self.t.append(self.world.t_s)
+        for vid, veh in self.world.vehicles.items():
+            self.x[vid].append(veh.x.copy())
+            self.bank[vid].append(veh.bank_rad)
+        self.tgt.append(np.array(self.world.target_positions()))
+
+    def tracks(self) -> dict[str, Track]:
+        out = {}
+        for vid, veh in self.world.vehicles.items():
+            out[vid] = Track(np.array(self.t), np.array(self.x[vid]).T, np.array(self.bank[vid]),
+                             veh.spec.alt_m, veh.spec.camera)
+        return out
+
+    def target_ne(self) -> np.ndarray:
+        return np.transpose(np.array(self.tgt), (1, 2, 0))
+
+    def finish(self, first_plans: dict[str, Plan], stats: dict[str, SolveStats], wall_s: float) -> RunRecord:
+        w = self.world
+        return RunRecord(
+            scenario=w.scenario,
+            t_s=np.array(self.t),
+            tracks=self.tracks(),
+            target_ne=self.target_ne(),
+            first_plans=first_plans,
+            stats=stats,
+            wall_s=wall_s,
+            limit_violations={vid: v.limit_violations for vid, v in w.vehicles.items()},
+            speed_saturations={vid: v.speed_saturations for vid, v in w.vehicles.items()},
+        )
+
+
+
+
+def _plan_dict(p: Plan) -> dict[str, Any]:
+    c = p.camera
+    return {"t_s": p.t_s.tolist(), "states": p.states.tolist(), "controls": p.controls.tolist(),
+            "wind_ne_m_s": list(p.wind_ne_m_s), "alt_m": p.alt_m, "camera": [c.width_px, c.height_px, c.focal_px]}
+
+
+def _plan_from(d: dict[str, Any]) -> Plan:
+    w, h, f = d["camera"]
+    return Plan(np.array(d["t_s"]), np.array(d["states"]), np.array(d["controls"]), tuple(d["wind_ne_m_s"]),
+                d["alt_m"], Camera(width_px=w, height_px=h, focal_px=f))
+
+
+def record_to_dict(rec: RunRecord) -> dict[str, Any]:
+    return {
+        "t_s": rec.t_s.tolist(),
+        "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist()} for vid, tr in rec.tracks.items()},
+        "target_ne": rec.target_ne.tolist(),
+        "first_plans": {vid: _plan_dict(p) for vid, p in rec.first_plans.items()},
+        "stats": {vid: {"solve_times_s": st.solve_times_s, "iterations": st.iterations, "replans": st.replans,
+                        "failed_solves": st.failed_solves, "fallbacks": st.fallbacks} for vid, st in rec.stats.items()},
+        "wall_s": rec.wall_s,
+        "limit_violations": rec.limit_violations,
+        "speed_saturations": rec.speed_saturations,
+        "extra": rec.extra,
+    }
+
+
+def record_from_dict(d: dict[str, Any], scenario: Scenario) -> RunRecord:
+    t = np.array(d["t_s"])
+    tracks = {}
+    for v in scenario.vehicles:
+        tr = d["tracks"][v.id]
+        tracks[v.id] = Track(t, np.array(tr["states"]), np.array(tr["bank_rad"]), v.alt_m, v.camera)
+    stats = {vid: SolveStats(**s) for vid, s in d["stats"].items()}
+    for v in scenario.vehicles:
+        stats.setdefault(v.id, SolveStats())
+    return RunRecord(scenario=scenario, t_s=t, tracks=tracks, target_ne=np.array(d["target_ne"]),
+                     first_plans={vid: _plan_from(p) for vid, p in d["first_plans"].items()}, stats=stats,
+                     wall_s=d["wall_s"], limit_violations=d["limit_violations"],
+                     speed_saturations=d["speed_saturations"], extra=d.get("extra", {}))
+
+
+def save_record(rec: RunRecord, path: str | Path) -> None:
+    tmp = Path(f"{path}.tmp")
+    tmp.write_text(json.dumps(record_to_dict(rec)))
+    tmp.replace(path)
+
+
+def load_record(path: str | Path, scenario: Scenario) -> RunRecord:
+    return record_from_dict(json.loads(Path(path).read_text()), scenario)
