@@ -1,0 +1,167 @@
+"""Real processes on a real Zenoh mesh over loopback: launch, schemes, clocks, router,
+shutdown. Every test bounds its wall time and leaves no process behind."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cloverleaf.launch import free_port
+from cloverleaf.scenario import load_scenario
+from sim.closed_loop import run_closed_loop
+from sim.summary import summarize
+
+pytestmark = pytest.mark.slow
+
+CLI = [sys.executable, "-m", "cloverleaf.cli"]
+
+
+def our_processes():
+    """cloverleaf processes started by this test session (children of this pytest)."""
+    out = subprocess.run(["pgrep", "-f", "cloverleaf.cli"], capture_output=True, text=True).stdout.split()
+    return [int(p) for p in out if int(p) != os.getpid()]
+
+
+def wait_gone(timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while our_processes() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return our_processes()
+
+
+def run_launch(scenario, tmp_path, *extra, timeout=240):
+    js = tmp_path / "out.json"
+    proc = subprocess.run([*CLI, "launch", str(scenario), "--quiet", "--json", str(js), *extra],
+                          capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert wait_gone() == []
+    return json.loads(js.read_text())
+
+
+@pytest.fixture(scope="module")
+def case4_run(scenario_dir):
+    return summarize(run_closed_loop(load_scenario(scenario_dir / "case4.toml")))
+
+
+def test_lockstep_launch_matches_one_process_run(scenario_dir, tmp_path, case4_run):
+    out = run_launch(scenario_dir / "case4.toml", tmp_path)
+    assert out["coverage"] >= 0.95 and out["overlap"] <= 0.03
+    assert abs(out["coverage"] - case4_run["coverage"]) <= 0.01
+    assert out["mesh"]["missing_plans"] == 0 and out["mesh"]["failures"] == {}
+    assert out["replans"] == 100
+
+
+def test_consensus_launch(scenario_dir, tmp_path):
+    out = run_launch(scenario_dir / "case4.toml", tmp_path, "--scheme", "consensus")
+    assert out["scheme"] == "consensus"
+    assert out["coverage"] >= 0.93
+
+
+def test_realtime_launch(scenario_dir, tmp_path):
+    out = run_launch(scenario_dir / "case4.toml", tmp_path, "--clock", "realtime", "--speed", "5")
+    assert out["mesh"]["clock"] == "realtime"
+    assert out["coverage"] >= 0.93
+
+
+def test_sigterm_stops_the_launch_and_every_child(scenario_dir, tmp_path):
+    proc = subprocess.Popen([*CLI, "launch", str(scenario_dir / "case4.toml"), "--quiet", "--clock", "realtime"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(our_processes()) < 4 and time.monotonic() < deadline:  # launcher + sim + 2 agents
+            time.sleep(0.2)
+        assert len(our_processes()) >= 4
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert wait_gone() == []
+    assert proc.returncode != 0
+    assert "interrupted" in err
+
+
+def test_agents_meet_through_a_router(scenario_dir, tmp_path):
+    """The multi-host layout on one machine: a router, the simulator and each agent as
+    separate processes that only know the router's endpoint."""
+    port = free_port()
+    router_ep = f"tcp/127.0.0.1:{port}"
+    scenario = scenario_dir / "case2.toml"
+    record = tmp_path / "record.json"
+    procs = []
+    try:
+        router = subprocess.Popen([*CLI, "router", "--listen", router_ep], stdout=subprocess.PIPE, text=True)
+        procs.append(router)
+        assert "router" in router.stdout.readline()
+        common = ["--mission", "routed", "--connect", router_ep, "--mode", "peer"]
+        sim = subprocess.Popen([*CLI, "sim", str(scenario), *common, "--listen", f"tcp/127.0.0.1:{free_port()}",
+                                "--record", str(record)], stdout=subprocess.DEVNULL)
+        procs.append(sim)
+        procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), *common]))
+        assert sim.wait(timeout=180) == 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    data = json.loads(record.read_text())
+    assert data["stats"]["uav1"]["replans"] == 50
+    assert wait_gone() == []
+
+
+def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
+    """Random and truncated bytes on every key an agent and the simulator listen to."""
+    import random
+
+    from protocol.codec import encode
+    from protocol.keys import Keys
+    from protocol.zenoh_transport import ZenohSettings, ZenohTransport
+    from _messages import samples
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    scenario = scenario_dir / "case2.toml"
+    record = tmp_path / "record.json"
+    procs = []
+    try:
+        sim = subprocess.Popen([*CLI, "sim", str(scenario), "--mission", "fuzz", "--listen", ep, "--record",
+                                str(record)], stdout=subprocess.PIPE, text=True)
+        procs.append(sim)
+        while "ready" not in sim.stdout.readline():
+            pass
+        fuzzer = ZenohTransport(ZenohSettings(connect=(ep,)))
+        try:
+            procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), "--mission", "fuzz",
+                                           "--connect", ep]))
+            keys, rng = Keys("fuzz"), random.Random(3)
+            valid = [encode(m) for m in samples().values()]
+            sent = 0
+            while sim.poll() is None and sent < 3000:
+                blob = rng.choice(valid)
+                junk = rng.choice([blob[: rng.randrange(len(blob))], bytes(rng.randrange(256) for _ in range(40))])
+                fuzzer.publish(rng.choice([keys.plan("uav9"), keys.state("uav1"), keys.tick(), keys.status("uav1"),
+                                           keys.target("tgt1")]), junk)
+                sent += 1
+                time.sleep(0.001)
+        finally:
+            fuzzer.close()
+        assert sim.wait(timeout=180) == 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+            p.wait(timeout=15)
+    data = json.loads(record.read_text())
+    assert data["stats"]["uav1"]["replans"] == 50  # the mission went on
+    dropped = data["extra"]["agent_dropped_messages"]["uav1"] + data["extra"]["sim_dropped_messages"]
+    assert dropped > 0
+    assert wait_gone() == []

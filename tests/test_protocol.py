@@ -1,0 +1,153 @@
+"""Codec: round trips, golden files, and rejection of everything malformed."""
+
+import math
+from dataclasses import fields, replace
+from pathlib import Path
+
+import msgpack
+import numpy as np
+import pytest
+from _messages import samples
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from protocol.codec import ProtocolError, decode, encode
+from protocol.keys import Keys
+from protocol.messages import PlanMsg
+from protocol.transport import MemoryBus, MemoryTransport, key_matches
+
+GOLDEN = Path(__file__).parent / "golden"
+SAMPLES = samples()
+
+
+def same(a, b):
+    assert type(a) is type(b)
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y)
+        else:
+            assert x == y, f.name
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_round_trip(name):
+    msg = SAMPLES[name]
+    same(decode(encode(msg)), msg)
+
+
+@pytest.mark.parametrize("path", sorted(GOLDEN.glob("v*_*.bin")), ids=lambda p: p.name)
+def test_golden_files_still_decode(path):
+    name = path.stem.split("_", 1)[1]
+    same(decode(path.read_bytes()), SAMPLES[name])
+
+
+def test_golden_files_cover_every_type():
+    assert {p.stem.split("_", 1)[1] for p in GOLDEN.glob("v1_*.bin")} == set(SAMPLES)
+
+
+def test_plan_survives_as_a_plan():
+    plan = SAMPLES["plan"].to_plan()
+    back = decode(encode(PlanMsg.from_plan(plan, sender="uav1", seq=1, cycle=0, round=0)))
+    x1, _ = plan.sample(17.3)
+    x2, _ = back.to_plan().sample(17.3)
+    np.testing.assert_allclose(x1, x2)
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_every_truncation_is_rejected(name):
+    data = encode(SAMPLES[name])
+    for n in range(len(data)):
+        with pytest.raises(ProtocolError):
+            decode(data[:n])
+
+
+def raw(name, **changes):
+    body = msgpack.unpackb(encode(SAMPLES[name]))
+    body.update(changes)
+    return msgpack.packb(body)
+
+
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        (raw("tick", v=2), "unsupported protocol version"),
+        (raw("tick", v=True), "unsupported protocol version"),
+        (raw("tick", type="launch_missiles"), "unknown message type"),
+        (raw("tick", cycle="7"), "must be an integer"),
+        (raw("tick", cycle=-1), "out of range"),
+        (raw("tick", extra=1), "unknown field"),
+        (raw("state", state=[1.0, 2.0, 3.0]), "shape"),
+        (raw("state", state=[1.0, float("nan"), 3.0, 4.0]), "NaN or infinity"),
+        (raw("state", t_s=float("inf")), "not finite"),
+        (raw("state", vehicle="../uav1"), "identifier"),
+        (raw("plan", states=[[0.0] * 4] * 10), "disagree"),
+        (raw("plan", t_nodes_s=list(range(11))[::-1]), "increase"),
+        (raw("plan", alt_m=-1.0), "positive"),
+        (raw("plan", fallback=1), "boolean"),
+        (raw("status", state="dancing"), "status state"),
+        (msgpack.packb([1, 2, 3]), "must be a map"),
+        (b"\xc1", "not a msgpack message"),
+    ],
+)
+def test_specific_errors(data, words):
+    with pytest.raises(ProtocolError, match=words):
+        decode(data)
+
+
+def test_missing_field_is_named():
+    body = msgpack.unpackb(encode(SAMPLES["tick"]))
+    del body["cycle"]
+    with pytest.raises(ProtocolError, match="missing field.*cycle"):
+        decode(msgpack.packb(body))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=600))
+def test_random_bytes_raise_only_protocol_errors(data):
+    try:
+        decode(data)
+    except ProtocolError:
+        pass
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(sorted(SAMPLES)), st.integers(0, 10_000), st.integers(0, 255))
+def test_single_byte_mutations_raise_only_protocol_errors(name, pos, value):
+    data = bytearray(encode(SAMPLES[name]))
+    data[pos % len(data)] = value
+    try:
+        msg = decode(bytes(data))
+    except ProtocolError:
+        return
+    # a mutation that still decodes must still be a valid message of a known type
+    assert type(msg).__name__.endswith("Msg")
+    for f in fields(msg):
+        v = getattr(msg, f.name)
+        if isinstance(v, float):
+            assert math.isfinite(v)
+
+
+def test_keys_are_prefixed_by_mission():
+    a, b = Keys("alpha"), Keys("bravo")
+    assert a.plan("uav1") == "cloverleaf/alpha/plan/uav1"
+    assert not key_matches(b.plan(), a.plan("uav1"))
+    assert key_matches(a.plan(), a.plan("uav1"))
+    assert key_matches("cloverleaf/**", a.tick())
+    with pytest.raises(ValueError):
+        Keys("bad/name")
+
+
+def test_memory_transport_delivers_by_key():
+    bus = MemoryBus()
+    a, b = MemoryTransport(bus), MemoryTransport(bus)
+    got = []
+    b.subscribe(Keys("m").plan(), lambda k, p: got.append((k, p)))
+    a.publish(Keys("m").plan("uav1"), b"x")
+    a.publish(Keys("m").tick(), b"y")
+    assert got == [("cloverleaf/m/plan/uav1", b"x")]
+
+
+def test_plan_msg_size_is_small():
+    assert len(encode(SAMPLES["plan"])) < 1200
+    assert replace(SAMPLES["plan"], fallback=True).fallback
