@@ -108,6 +108,7 @@ class NlpInstance:
     ubw: np.ndarray
     lam: tuple[np.ndarray, np.ndarray] | None
     turns: int
+    x0: np.ndarray
 
 
 class Planner:
@@ -133,7 +134,10 @@ class Planner:
     def _build(self) -> None:
         cfg = self.cfg
         n = cfg.n_segments
-        X = ca.SX.sym("X", NX, cfg.n_nodes)
+        # x0 is a parameter, not a variable pinned by bounds: IPOPT then never sees it
+        x0 = ca.SX.sym("x0", NX)
+        X_free = ca.SX.sym("X", NX, n)
+        X = ca.horzcat(x0, X_free)
         U = ca.SX.sym("U", NU, cfg.n_nodes)
         tracks = ca.SX.sym("tracks", 4, cfg.n_targets)  # (N, E, vN, vE) at plan start
         wind = ca.SX.sym("wind", 2)
@@ -170,8 +174,8 @@ class Planner:
                 stage += w.view * smooth_min([own, *others], sur.team_sharpness)
             cost += quad[g] * seg * stage
 
-        dec = ca.veccat(X, U)
-        par = ca.veccat(tracks, wind, peers, k)
+        dec = ca.veccat(X_free, U)
+        par = ca.veccat(x0, tracks, wind, peers, k)
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
         opts = {
             "print_time": False,
@@ -202,10 +206,10 @@ class Planner:
         self.constraints_fn = ca.Function("g", [dec, par], [ca.veccat(*defects)])
 
         lim = cfg.limits
-        lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (cfg.n_nodes, 1))
-        ub_x = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (cfg.n_nodes, 1))
+        lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (n, 1))
+        ub_x = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (n, 1))
         lb_u = np.tile([-lim.accel_max_m_s2, -lim.bank_max_rad], (cfg.n_nodes, 1))
-        # veccat stacks column by column: every node's state, then every node's control.
+        # veccat stacks column by column: nodes 1..n's states, then every node's control.
         self._lbw = np.concatenate([lb_x.ravel(), lb_u.ravel()])
         self._ubw = np.concatenate([ub_x.ravel(), -lb_u.ravel()])
 
@@ -258,13 +262,12 @@ class Planner:
         xs[0] = x0
         track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
         par = np.concatenate(
-            [track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(), self._constants()]
+            [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(), self._constants()]
         )
         lbw, ubw = self._lbw.copy(), self._ubw.copy()
-        lbw[:NX] = ubw[:NX] = x0
-        w0 = np.clip(np.concatenate([xs.ravel(), us.ravel()]), lbw, ubw)
+        w0 = np.clip(np.concatenate([xs[1:].ravel(), us.ravel()]), lbw, ubw)
         lam = self._last_lam if warm is not None else None
-        return NlpInstance(w0, par, lbw, ubw, lam, turns)
+        return NlpInstance(w0, par, lbw, ubw, lam, turns, x0)
 
     def solve(
         self,
@@ -283,7 +286,7 @@ class Planner:
             return self._failed("non-finite initial state or wind", 0.0, np.nan_to_num(x0), t_nodes, np.nan_to_num(wind_ne))
         inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm)
         cfg, turns, par, lam = self.cfg, inst.turns, inst.par, inst.lam
-        x0 = inst.w0[:NX]
+        x0 = inst.x0
         args = dict(x0=inst.w0, p=par, lbx=inst.lbw, ubx=inst.ubw, lbg=0.0, ubg=0.0)
         if lam is not None:
             args.update(lam_x0=lam[0], lam_g0=lam[1])
@@ -304,8 +307,8 @@ class Planner:
         if not np.all(np.isfinite(w_opt)):
             return self._failed("non-finite solution", elapsed, x0, t_nodes, wind_ne)
         max_defect = float(np.max(np.abs(np.asarray(self._defect_fn(w_opt, par)))))
-        n_x = NX * cfg.n_nodes
-        states = w_opt[:n_x].reshape(cfg.n_nodes, NX)
+        n_x = NX * cfg.n_segments
+        states = np.vstack([x0, w_opt[:n_x].reshape(cfg.n_segments, NX)])
         controls = w_opt[n_x:].reshape(cfg.n_nodes, NU)
         states[:, PSI] += turns * 2 * math.pi
         plan = Plan(t_nodes, states, controls, (float(wind_ne[0]), float(wind_ne[1])), cfg.alt_m, cfg.camera)
