@@ -72,7 +72,11 @@ class _Round:
 
 
 class AgentNode:
-    def __init__(self, cfg: AgentConfig, transport: Transport) -> None:
+    """`link` (optional) is the aircraft side: an object with `latest_state()`, `fly(plan)`,
+    `hold_position(north_m, east_m)` and `status_note()` — the MAVLink bridge. Without it
+    the agent takes its state from the mesh and the simulator flies its plans."""
+
+    def __init__(self, cfg: AgentConfig, transport: Transport, link: object | None = None) -> None:
         if cfg.vehicle_id not in cfg.team:
             raise ValueError(f"{cfg.vehicle_id!r} is not in the team {cfg.team}")
         self.cfg = cfg
@@ -92,7 +96,12 @@ class AgentNode:
         self.next_plan_t: float | None = None
         self.own_plans: dict[tuple[int, int], Plan] = {}
         self.cycle = 0
-        for expr in (self.keys.plan(), self.keys.state(cfg.vehicle_id), self.keys.target(), self.keys.tick()):
+        self.link = link
+        self._held_at: tuple[float, float] | None = None
+        topics = [self.keys.plan(), self.keys.target(), self.keys.tick()]
+        if link is None:
+            topics.append(self.keys.state(cfg.vehicle_id))
+        for expr in topics:
             transport.subscribe(expr, self._enqueue)
 
     # -- transport thread -----------------------------------------------------------
@@ -115,7 +124,8 @@ class AgentNode:
             state=state, replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
             dropped_messages=self.dropped, late_peer_plans=self.late_peer_plans,
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
-            iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0), note=note,
+            iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0),
+            note=(note or (self.link.status_note() if self.link is not None else ""))[:200],
         )
         self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
 
@@ -174,7 +184,19 @@ class AgentNode:
         plan = self.agent.replan(self.state.state, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers)
         fallback = self.agent.last_result is not None and plan is not self.agent.last_result.plan
         self.own_plans[(cycle, round_)] = plan
+        if self.link is not None:
+            self.link.fly(plan)
+            self._hold_over(tracks[0].pos_ne_m if tracks else None)
         self._publish_plan(plan, cycle, round_, fallback)
+
+    def _hold_over(self, target_ne: tuple[float, float] | None) -> None:
+        """Keep the autopilot's guided point over the target: where it loiters if the
+        roll stream ever stops."""
+        if target_ne is None:
+            return
+        if self._held_at is None or math.dist(self._held_at, target_ne) > 100.0:
+            self.link.hold_position(*target_ne)
+            self._held_at = target_ne
 
     def _publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
         msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
@@ -257,6 +279,10 @@ class AgentNode:
                     self.handle(key, payload)
             except queue.Empty:
                 pass
+            if self.link is not None:
+                st = self.link.latest_state()
+                if st is not None and (self.state is None or st.t_s > self.state.t_s):
+                    self.state = st
             if self.cfg.clock == "lockstep":
                 self._lockstep_step()
             else:

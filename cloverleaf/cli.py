@@ -113,9 +113,16 @@ def cmd_sim(args: argparse.Namespace) -> int:
     mesh = _mesh(args, scenario.name, "router")
     if not mesh.listen and not mesh.zenoh_config:
         mesh = type(mesh)(**{**mesh.__dict__, "listen": ("tcp/127.0.0.1:7447",)})
+    ports = tuple(int(p) for p in args.mavlink_ports.split(",")) if args.mavlink_ports else ()
+    if ports and len(ports) != len(scenario.vehicles):
+        raise ScenarioError(f"--mavlink-ports: {len(ports)} ports for {len(scenario.vehicles)} vehicles")
+    if args.mavlink and not ports:
+        ports = tuple(14560 + i for i in range(1, len(scenario.vehicles) + 1))
     cfg = SimConfig(mission=mesh.mission, clock=args.clock, speed=args.speed, scheme=scenario.planner.scheme,
                     consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=args.plan_timeout,
-                    ready_timeout_s=args.ready_timeout)
+                    ready_timeout_s=args.ready_timeout, wait_for_agents=not args.no_agents,
+                    link="mavlink" if (args.mavlink or ports) else "direct", mavlink_host=args.mavlink_host,
+                    mavlink_ports=ports, roll_tau_s=args.roll_tau)
     return serve_sim(scenario, mesh, cfg, args.record, args.progress)
 
 
@@ -131,10 +138,18 @@ def cmd_agent(args: argparse.Namespace) -> int:
     if not mesh.connect and not mesh.zenoh_config:
         mesh = type(mesh)(**{**mesh.__dict__, "connect": ("tcp/127.0.0.1:7447",)})
     ps = scenario.planner
+    bridge_cfg = None
+    if args.mavlink:
+        from agents.mavlink_bridge import BridgeConfig
+
+        v = scenario.vehicle(args.id)
+        bridge_cfg = BridgeConfig(connection=args.mavlink, vehicle_id=args.id, home_lat_deg=scenario.home_lat_deg,
+                                  home_lon_deg=scenario.home_lon_deg, alt_m=v.alt_m,
+                                  speed_min_m_s=v.limits.speed_min_m_s, speed_max_m_s=v.limits.speed_max_m_s)
     cfg = AgentConfig(vehicle_id=args.id, mission=mesh.mission, team=tuple(v.id for v in scenario.vehicles),
                       planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
                       consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait)
-    return serve_agent(cfg, mesh)
+    return serve_agent(cfg, mesh, bridge_cfg)
 
 
 def cmd_router(args: argparse.Namespace) -> int:
@@ -151,7 +166,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from sim.summary import summarize
 
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
-                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout)
+                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link)
     try:
         record, failures = launch(cfg)
     except LaunchError as exc:
@@ -209,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--window", type=_window, metavar="A:B")
     launch.add_argument("--timeout", type=float, metavar="S", help="wall-time limit for the whole mission")
     launch.add_argument("--child-log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    launch.add_argument("--link", choices=["direct", "mavlink"], default="direct",
+                        help="direct: the simulator flies the plans; mavlink: every agent flies its plan through "
+                             "its MAVLink bridge and its vehicle's simulated autopilot")
     launch.add_argument("--quiet", action="store_true")
     launch.set_defaults(func=cmd_launch)
 
@@ -222,6 +240,14 @@ def build_parser() -> argparse.ArgumentParser:
                       help="lockstep: longest wall wait for a cycle's plans")
     simp.add_argument("--ready-timeout", type=float, default=180.0, metavar="S",
                       help="longest wait for every agent to report ready")
+    simp.add_argument("--no-agents", action="store_true",
+                      help="do not wait for agents: the vehicles fly on their own (e.g. for a ground station)")
+    simp.add_argument("--mavlink", action="store_true",
+                      help="expose every vehicle as a MAVLink endpoint (ports 14561, 14562, ...) and obey MAVLink "
+                           "commands through a simulated ArduPlane inner loop")
+    simp.add_argument("--mavlink-ports", metavar="P1,P2,...", help="UDP port per vehicle (implies --mavlink)")
+    simp.add_argument("--mavlink-host", default="127.0.0.1", help="address the MAVLink ports bind to")
+    simp.add_argument("--roll-tau", type=float, default=0.5, metavar="S", help="inner-loop roll time constant")
     _add_mesh_args(simp)
     simp.set_defaults(func=cmd_sim)
 
@@ -231,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_clock_args(agent)
     agent.add_argument("--peer-wait", type=float, default=2.0, metavar="S",
                        help="lockstep: longest wall wait for a peer's plan in one round")
+    agent.add_argument("--mavlink", metavar="CONNECTION",
+                       help="fly through an autopilot: a pymavlink connection string (udpout:HOST:PORT, udpin:..., "
+                            "tcp:HOST:PORT, /dev/ttyUSB0,57600); the state then comes from its telemetry")
     _add_mesh_args(agent)
     agent.set_defaults(func=cmd_agent)
 

@@ -38,14 +38,15 @@ class LaunchConfig:
     timeout_s: float | None = None  # whole-mission wall limit (default: generous)
     quiet: bool = False
     grace_s: float = 5.0
+    link: str = "direct"
 
 
 class LaunchError(RuntimeError):
     pass
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
@@ -84,6 +85,9 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     common = ["--mission", mission, "--clock", cfg.clock, "--scheme", scheme]
     sim_cmd = base + ["sim", cfg.scenario, *common, "--listen", endpoint, "--speed", str(cfg.speed),
                       "--record", str(record_file), "--progress"]
+    udp_ports = [free_port(socket.SOCK_DGRAM) for _ in scenario.vehicles] if cfg.link == "mavlink" else []
+    if udp_ports:
+        sim_cmd += ["--mavlink-ports", ",".join(map(str, udp_ports))]
     env = {**os.environ, PARENT_ENV: str(os.getpid())}
     procs: list[subprocess.Popen] = []
     names: dict[int, str] = {}
@@ -108,8 +112,10 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
                 raise LaunchError(f"simulator exited with code {sim.returncode} before it was ready")
             if time.monotonic() > deadline:
                 raise LaunchError("simulator did not become ready within 60 s")
-        for v in scenario.vehicles:
+        for i, v in enumerate(scenario.vehicles):
             cmd = base + ["agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint]
+            if udp_ports:
+                cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}"]
             p = subprocess.Popen(cmd, env=env)
             procs.append(p)
             names[p.pid] = v.id

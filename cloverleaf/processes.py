@@ -74,6 +74,8 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg, record_path: str | Non
         on_shutdown(node.stop)
         for ep in mesh.listen:
             print(f"listening {ep}", flush=True)
+        for vid, mep in node.endpoints.items():
+            print(f"mavlink {vid} {mep.connection_string} system {mep.sysid}", flush=True)
         print("ready", flush=True)
         report = (lambda t: print(f"progress {t:.1f}", flush=True)) if progress else None
         record = node.run(progress=report)
@@ -85,13 +87,19 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg, record_path: str | Non
         transport.close()
 
 
-def serve_agent(agent_cfg, mesh: MeshOptions) -> int:
+def serve_agent(agent_cfg, mesh: MeshOptions, bridge_cfg=None) -> int:
     from agents.node import AgentNode
     from protocol.zenoh_transport import ZenohTransport
 
     transport = ZenohTransport(mesh.settings())
+    bridge = None
     try:
-        node = AgentNode(agent_cfg, transport)
+        if bridge_cfg is not None:
+            from agents.mavlink_bridge import MavlinkBridge
+
+            bridge = MavlinkBridge(bridge_cfg)
+            bridge.start()
+        node = AgentNode(agent_cfg, transport, link=bridge)
         on_shutdown(node.stop)
         log.info("%s: agent up (mission %s, %s, %s)", agent_cfg.vehicle_id, agent_cfg.mission,
                  agent_cfg.scheme, agent_cfg.clock)
@@ -101,6 +109,8 @@ def serve_agent(agent_cfg, mesh: MeshOptions) -> int:
                  agent_cfg.vehicle_id, st.replans, st.failed_solves, st.fallbacks, node.dropped)
         return 0
     finally:
+        if bridge is not None:
+            bridge.close()
         transport.close()
 
 

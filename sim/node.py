@@ -45,6 +45,12 @@ class SimConfig:
     plan_timeout_s: float = 10.0  # lockstep: longest wall wait for the cycle's plans
     ready_timeout_s: float = 180.0  # how long to wait for agents at start (first compile)
     final_status_timeout_s: float = 3.0
+    wait_for_agents: bool = True  # False: vehicles fly on their own (e.g. for a ground station)
+    link: str = "direct"  # "direct": fly the plans; "mavlink": obey MAVLink commands through an autopilot
+    mavlink_host: str = "127.0.0.1"
+    mavlink_ports: tuple[int, ...] = ()  # one per vehicle; empty: any free port
+    roll_tau_s: float = 0.5
+    mavlink_wait_s: float = 1.0  # lockstep: longest wall wait for a bridge's command each step
 
 
 @dataclass
@@ -70,6 +76,25 @@ class SimNode:
         self.first_plans: dict[str, Plan] = {}
         self.cycle_plans: dict[tuple[str, int, int], Plan] = {}
         self.seq = 0
+        self.autopilots: dict = {}
+        self.endpoints: dict = {}
+        if cfg.link == "mavlink":
+            from sim.autopilot import Autopilot, InnerLoop
+            from sim.mavlink_endpoint import make_endpoints
+
+            loop = InnerLoop(roll_tau_s=cfg.roll_tau_s)
+            self.autopilots = {v.id: Autopilot(v.limits, v.initial_state(), v.alt_m, loop) for v in scenario.vehicles}
+            self.endpoints = make_endpoints(scenario, self.autopilots, cfg.mavlink_host, 0)
+            if cfg.mavlink_ports:
+                for ep in self.endpoints.values():
+                    ep.close()
+                from sim.mavlink_endpoint import MavlinkEndpoint
+
+                self.endpoints = {
+                    vid: MavlinkEndpoint(vid, i + 1, self.autopilots[vid], ep.home, cfg.mavlink_host, port)
+                    for i, ((vid, ep), port) in enumerate(zip(self.endpoints.items(), cfg.mavlink_ports))
+                }
+        self._last_beat = 0.0
         transport.subscribe(self.keys.plan(), self._enqueue)
         transport.subscribe(self.keys.status(), self._enqueue)
 
@@ -108,7 +133,18 @@ class SimNode:
         if msg is not None:
             self.plan_msgs[vid] = msg
 
+    def _service_mavlink(self, timeout: float = 0.0) -> None:
+        """Handle datagrams; outside the mission clock keep heartbeats going (1 Hz wall)."""
+        for ep in self.endpoints.values():
+            ep.poll(timeout / max(len(self.endpoints), 1))
+        if self.endpoints and time.monotonic() - self._last_beat > 1.0:
+            self._last_beat = time.monotonic()
+            for ep in self.endpoints.values():
+                ep.beat()
+
     def _drain(self, timeout: float) -> None:
+        if self.endpoints:
+            self._service_mavlink()
         try:
             key, payload, _ = self.inbox.get(timeout=timeout)
             self._handle(key, payload)
@@ -137,6 +173,8 @@ class SimNode:
     # -- phases ---------------------------------------------------------------------
     def wait_for_agents(self) -> list[str]:
         """Wait until every agent reports ready; returns the ones that never did."""
+        if not self.cfg.wait_for_agents:
+            return []
         deadline = time.monotonic() + self.cfg.ready_timeout_s
         while time.monotonic() < deadline and not self.stop_event.is_set():
             self._drain(0.05)
@@ -149,8 +187,37 @@ class SimNode:
         return missing
 
     def _controls(self) -> dict[str, Callable[[float], np.ndarray]]:
+        if self.autopilots:  # the autopilot's inner loop, held for one step
+            w, out = self.world, {}
+            for vid, ap in self.autopilots.items():
+                u = ap.step(w.vehicles[vid].x, w.t_s, self.scenario.step_s, w.wind_ne)
+                out[vid] = lambda t, u=u: u
+            return out
         zero = lambda t: np.zeros(2)  # noqa: E731  straight and level until a plan arrives
         return {vid: (self.plans[vid].control_at if vid in self.plans else zero) for vid in self.team}
+
+    def _step(self, lockstep: bool) -> None:
+        """One simulator step; with MAVLink, telemetry goes out after it and (lockstep)
+        each engaged bridge's roll command for the new time is awaited."""
+        self.world.step(self._controls())
+        if not self.endpoints:
+            return
+        w = self.world
+        waiting = []
+        t_ms = int(round(w.t_s * 1000))
+        # wait only for bridges that answered the previous report: one that missed it is
+        # not waited for again until it catches up (a dead agent costs one timeout)
+        recent_ms = t_ms - int(round(2.5 * self.scenario.step_s * 1000))
+        for vid, ep in self.endpoints.items():
+            sent = ep.update(w.vehicles[vid].x, w.t_s, w.wind_ne)
+            if sent and lockstep and (ep.last_attitude_target_ms or -10**9) >= recent_ms:
+                waiting.append(ep)
+        deadline = time.monotonic() + self.cfg.mavlink_wait_s
+        while waiting and time.monotonic() < deadline:
+            for ep in waiting:
+                ep.poll(0.002)
+            waiting = [ep for ep in waiting if (ep.last_attitude_target_ms or 0) < t_ms]
+        self._service_mavlink()
 
     def _run_lockstep(self, rec: Recorder, progress: Callable[[float], None] | None) -> None:
         s = self.scenario
@@ -161,12 +228,13 @@ class SimNode:
         while step < n_steps and not self.stop_event.is_set():
             self.publish_world()
             self.publish_tick(cycle)
-            deadline = time.monotonic() + self.cfg.plan_timeout_s
+            deadline = time.monotonic() + (self.cfg.plan_timeout_s if self.cfg.wait_for_agents else 0.0)
             while time.monotonic() < deadline and not self.stop_event.is_set():
                 if all((v, cycle, final_round) in self.cycle_plans for v in self.team):
                     break
                 self._drain(0.01)
-            for vid in self.team:
+            wait_plans = self.cfg.wait_for_agents
+            for vid in self.team if wait_plans else ():
                 plan = self.cycle_plans.get((vid, cycle, final_round))
                 if plan is None:
                     self.counters.missing_plans += 1
@@ -176,9 +244,12 @@ class SimNode:
                     self._adopt(vid, plan)
             for k in [k for k in self.cycle_plans if k[1] < cycle]:
                 del self.cycle_plans[k]
-            controls = self._controls()
+            controls = self._controls() if not self.endpoints else None
             for _ in range(min(steps_per_cycle, n_steps - step)):
-                self.world.step(controls)
+                if controls is not None:
+                    self.world.step(controls)
+                else:
+                    self._step(lockstep=True)
                 step += 1
                 rec.sample()
             cycle += 1
@@ -201,7 +272,7 @@ class SimNode:
                     break
                 self._drain(min(remaining, 0.01))
             self._drain(0.0)
-            self.world.step(self._controls())
+            self._step(lockstep=False)
             rec.sample()
             self.publish_world()
             if progress and self.world.t_s - last_progress >= 1.0:
@@ -214,6 +285,9 @@ class SimNode:
         start = time.perf_counter()
         rec = Recorder(self.world)
         rec.sample()
+        for vid, ep in self.endpoints.items():  # the first telemetry, now that bridges listen
+            ep.next_due_s = {mid: 0.0 for mid in ep.next_due_s}
+            ep.update(self.world.vehicles[vid].x, self.world.t_s, self.world.wind_ne)
         if self.cfg.clock == "lockstep":
             self._run_lockstep(rec, progress)
         else:
@@ -236,6 +310,10 @@ class SimNode:
                                     iterations=[int(x) for x in st.iterations], replans=st.replans,
                                     failed_solves=st.failed_solves, fallbacks=st.fallbacks)
         record = rec.finish(self.first_plans, stats, mission_wall)
+        for ep in self.endpoints.values():
+            ep.close()
+        if self.endpoints:
+            record.extra["mavlink"] = {vid: vars(ep.counters) for vid, ep in self.endpoints.items()}
         record.extra.update({
             "clock": self.cfg.clock, "speed": self.cfg.speed, "startup_s": start - wall0,
             "sim_dropped_messages": self.counters.dropped_messages, "missing_plans": self.counters.missing_plans,

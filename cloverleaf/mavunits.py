@@ -1,0 +1,76 @@
+"""Unit and frame conversions at the MAVLink edge (pure functions, no pymavlink).
+
+Inside cloverleaf everything is SI and NED about the scenario's home point; MAVLink
+speaks degE7, millimetres, cm/s, centidegrees and quaternions. The flat-earth mapping is
+accurate to centimetres over the few kilometres a mission spans.
+"""
+
+from __future__ import annotations
+
+import math
+
+EARTH_RADIUS_M = 6_378_137.0
+
+
+def ned_to_global_e7(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float) -> tuple[int, int]:
+    lat = home_lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = home_lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg))))
+    return int(round(lat * 1e7)), int(round(lon * 1e7))
+
+
+def global_e7_to_ned(lat_e7: int, lon_e7: int, home_lat_deg: float, home_lon_deg: float) -> tuple[float, float]:
+    north = math.radians(lat_e7 / 1e7 - home_lat_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_e7 / 1e7 - home_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg))
+    return north, east
+
+
+def m_to_mm(x_m: float) -> int:
+    return int(round(x_m * 1000.0))
+
+
+def mm_to_m(x_mm: int) -> float:
+    return x_mm / 1000.0
+
+
+def m_s_to_cm_s(v: float) -> int:
+    return int(round(v * 100.0))
+
+
+def cm_s_to_m_s(v: int) -> float:
+    return v / 100.0
+
+
+def heading_rad_to_cdeg(psi_rad: float) -> int:
+    """Heading in [0, 36000) centidegrees, as GLOBAL_POSITION_INT.hdg wants it."""
+    return int(round(math.degrees(psi_rad) * 100.0)) % 36000
+
+
+def cdeg_to_heading_rad(hdg_cdeg: int) -> float:
+    return math.radians(hdg_cdeg / 100.0)
+
+
+def wrap_pi(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def roll_to_quaternion(roll_rad: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of a pure roll: what SET_ATTITUDE_TARGET carries with type_mask 0xC6."""
+    return math.cos(roll_rad / 2.0), math.sin(roll_rad / 2.0), 0.0, 0.0
+
+
+def quaternion_to_roll(q: tuple[float, float, float, float]) -> float:
+    """Euler roll (ZYX convention, as ArduPilot's Quaternion::get_euler_roll)."""
+    w, x, y, z = q
+    return math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+
+
+def wind_to_mavlink(wind_ne_m_s: tuple[float, float]) -> tuple[float, float]:
+    """(direction the wind comes FROM in degrees, speed m/s), as ArduPilot's WIND message."""
+    wn, we = wind_ne_m_s
+    return math.degrees(math.atan2(-we, -wn)), math.hypot(wn, we)
+
+
+def wind_from_mavlink(direction_deg: float, speed_m_s: float) -> tuple[float, float]:
+    """Air-mass velocity (north, east) from WIND's from-direction and speed."""
+    d = math.radians(direction_deg)
+    return -speed_m_s * math.cos(d), -speed_m_s * math.sin(d)

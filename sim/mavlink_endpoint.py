@@ -1,0 +1,317 @@
+"""A simulated vehicle's MAVLink endpoint: the simulator's only pymavlink module.
+
+Each vehicle binds its own UDP port and talks like an ArduPlane: whoever sends it a
+datagram (a ground station, the agent's bridge) gets its telemetry streams. Time in
+every message (`time_boot_ms`) is mission time. Incoming bytes are parsed robustly:
+garbage and valid-but-unexpected messages are counted and change nothing. Everything
+runs on the simulator's thread (the socket is polled), so commands never race the loop.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import socket
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from cloverleaf.models import GRAVITY_M_S2, PSI, V
+from cloverleaf.mavunits import (
+    heading_rad_to_cdeg,
+    global_e7_to_ned,
+    m_s_to_cm_s,
+    m_to_mm,
+    ned_to_global_e7,
+    quaternion_to_roll,
+    wind_to_mavlink,
+    wrap_pi,
+)
+from sim.autopilot import MODES, Autopilot
+
+log = logging.getLogger(__name__)
+
+M = mavlink2
+DEFAULT_INTERVALS_S = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
+    M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    M.MAVLINK_MSG_ID_VFR_HUD: 0.25,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_WIND: 1.0,
+}
+PEER_TIMEOUT_S = 10.0  # stop streaming to a peer we have not heard from for this long (wall)
+
+
+@dataclass
+class EndpointCounters:
+    datagrams: int = 0
+    bad_data: int = 0
+    unexpected: int = 0
+    commands: int = 0
+    denied: int = 0
+    attitude_targets: int = 0
+
+
+@dataclass
+class _Home:
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+
+@dataclass
+class MavlinkEndpoint:
+    vehicle_id: str
+    sysid: int
+    autopilot: Autopilot
+    home: _Home
+    host: str = "127.0.0.1"
+    port: int = 0
+    counters: EndpointCounters = field(default_factory=EndpointCounters)
+
+    def __post_init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((self.host, self.port))
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self.mav = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
+        self.mav.robust_parsing = True
+        self.peers: dict[tuple[str, int], float] = {}
+        self.intervals_s = dict(DEFAULT_INTERVALS_S)
+        self.next_due_s: dict[int, float] = {mid: 0.0 for mid in self.intervals_s}
+        self.last_attitude_target_ms: int | None = None
+        self._x = np.zeros(4)
+        self._t_s = 0.0
+        self._wind = np.zeros(2)
+
+    @property
+    def connection_string(self) -> str:
+        return f"udpout:{self.host}:{self.port}"
+
+    def close(self) -> None:
+        self.sock.close()
+
+    # -- sending --------------------------------------------------------------------
+    def _send(self, msg: M.MAVLink_message, to: tuple[str, int] | None = None) -> None:
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        targets = [to] if to else list(self.peers)
+        for addr in targets:
+            try:
+                self.sock.sendto(buf, addr)
+            except OSError as exc:  # a peer that went away must not stop the vehicle
+                log.debug("%s: send to %s failed: %s", self.vehicle_id, addr, exc)
+
+    def _statustext(self, text: str, to: tuple[str, int]) -> None:
+        self._send(self.mav.statustext_encode(M.MAV_SEVERITY_WARNING, text[:50].encode()), to)
+
+    def _ack(self, command: int, result: int, src: M.MAVLink_message, addr: tuple[str, int], why: str | None = None) -> None:
+        if why:
+            self._statustext(why, addr)
+            self.counters.denied += 1
+        self._send(self.mav.command_ack_encode(command, result, 0, 0, src.get_srcSystem(), src.get_srcComponent()), addr)
+
+    def _build(self, mid: int) -> M.MAVLink_message | None:
+        x, t, ap = self._x, self._t_s, self.autopilot
+        t_ms = int(round(t * 1000)) & 0xFFFFFFFF
+        vn = x[V] * math.cos(x[PSI]) + self._wind[0]
+        ve = x[V] * math.sin(x[PSI]) + self._wind[1]
+        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if ap.mode in (MODES["GUIDED"], MODES["LOITER"]):
+                base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
+            return self.mav.heartbeat_encode(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, ap.mode,
+                                             M.MAV_STATE_ACTIVE)
+        if mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            lat, lon = ned_to_global_e7(x[0], x[1], self.home.lat_deg, self.home.lon_deg)
+            return self.mav.global_position_int_encode(t_ms, lat, lon, m_to_mm(self.home.alt_m + ap.alt_m),
+                                                       m_to_mm(ap.alt_m), m_s_to_cm_s(vn), m_s_to_cm_s(ve), 0,
+                                                       heading_rad_to_cdeg(x[PSI]))
+        if mid == M.MAVLINK_MSG_ID_ATTITUDE:
+            yaw_rate = GRAVITY_M_S2 * math.tan(ap.bank_rad) / x[V]
+            return self.mav.attitude_encode(t_ms, ap.bank_rad, 0.0, wrap_pi(x[PSI]), 0.0, 0.0, yaw_rate)
+        if mid == M.MAVLINK_MSG_ID_VFR_HUD:
+            heading_deg = int(round(math.degrees(x[PSI]))) % 360
+            return self.mav.vfr_hud_encode(float(x[V]), math.hypot(vn, ve), heading_deg, 50,
+                                           self.home.alt_m + ap.alt_m, 0.0)
+        if mid == M.MAVLINK_MSG_ID_SYS_STATUS:
+            sensors = 0x20 | 0x8 | 0x1  # gps, diff pressure, gyro
+            return self.mav.sys_status_encode(sensors, sensors, sensors, 200, 12600, 1500, 80, 0, 0, 0, 0, 0, 0)
+        if mid == M.MAVLINK_MSG_ID_WIND:
+            direction, speed = wind_to_mavlink((float(self._wind[0]), float(self._wind[1])))
+            return self.mav.wind_encode(direction, speed, 0.0)
+        return None
+
+    def beat(self) -> None:
+        """A heartbeat now, whatever the schedule (used while the mission clock stands)."""
+        if self.peers:
+            self._send(self._build(M.MAVLINK_MSG_ID_HEARTBEAT))
+
+    def update(self, x: np.ndarray, t_s: float, wind_ne: np.ndarray) -> bool:
+        """Record the truth and send every stream that is due; True if ATTITUDE went out."""
+        self._x, self._t_s, self._wind = np.asarray(x, dtype=float), t_s, np.asarray(wind_ne, dtype=float)
+        now = time.monotonic()
+        for addr in [a for a, seen in self.peers.items() if now - seen > PEER_TIMEOUT_S]:
+            del self.peers[addr]
+        sent_attitude = False
+        for mid, interval in self.intervals_s.items():
+            if interval <= 0 or t_s + 1e-9 < self.next_due_s.get(mid, 0.0):
+                continue
+            self.next_due_s[mid] = t_s + interval - 1e-9 if interval > 0 else math.inf
+            msg = self._build(mid)
+            if msg is not None and self.peers:
+                self._send(msg)
+                sent_attitude |= mid == M.MAVLINK_MSG_ID_ATTITUDE
+        return sent_attitude
+
+    # -- receiving ------------------------------------------------------------------
+    def poll(self, timeout_s: float = 0.0) -> int:
+        """Handle every datagram waiting (waiting up to timeout_s for the first)."""
+        handled = 0
+        if timeout_s > 0:
+            select.select([self.sock], [], [], timeout_s)
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except (BlockingIOError, InterruptedError):
+                return handled
+            except OSError:
+                return handled
+            handled += 1
+            self.counters.datagrams += 1
+            self.peers[addr] = time.monotonic()
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:  # pymavlink raises on some malformed input even when robust
+                self.counters.bad_data += 1
+                continue
+            for msg in msgs:
+                self._handle(msg, addr)
+
+    def _for_us(self, msg: M.MAVLink_message) -> bool:
+        target = getattr(msg, "target_system", 0)
+        return target in (0, self.sysid)
+
+    def _handle(self, msg: M.MAVLink_message, addr: tuple[str, int]) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.counters.bad_data += 1
+            return
+        if not self._for_us(msg):
+            self.counters.unexpected += 1
+            return
+        try:
+            if kind == "COMMAND_LONG":
+                self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                                            msg.param7], None, msg, addr)
+            elif kind == "COMMAND_INT":
+                self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z],
+                              msg.frame, msg, addr)
+            elif kind == "SET_MODE":
+                why = self.autopilot.set_mode(int(msg.custom_mode), self._x)
+                self._ack(M.MAV_CMD_DO_SET_MODE, M.MAV_RESULT_DENIED if why else M.MAV_RESULT_ACCEPTED, msg, addr, why)
+            elif kind == "SET_ATTITUDE_TARGET":
+                self._attitude_target(msg)
+            elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+                self._guided_item(msg, addr, integer=kind == "MISSION_ITEM_INT")
+            elif kind == "HEARTBEAT":
+                pass
+            else:
+                self.counters.unexpected += 1
+        except (ValueError, TypeError, OverflowError) as exc:  # absurd field values
+            self.counters.unexpected += 1
+            log.debug("%s: ignored %s: %s", self.vehicle_id, kind, exc)
+
+    def _relative_alt(self, z: float, frame: int | None) -> float:
+        if frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
+            return float(z) - self.home.alt_m
+        return float(z)
+
+    def _command(self, cmd: int, p: list[float], frame: int | None, msg: M.MAVLink_message, addr: tuple[str, int]) -> None:
+        self.counters.commands += 1
+        ap = self.autopilot
+        ok, denied, unsupported = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED
+        if not all(math.isfinite(float(v)) for v in p[:4]):
+            self._ack(cmd, denied, msg, addr, "non-finite command parameter")
+            return
+        if cmd == M.MAV_CMD_DO_SET_MODE:
+            why = ap.set_mode(int(p[1]), self._x)
+            self._ack(cmd, denied if why else ok, msg, addr, why)
+        elif cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+            why = ap.change_speed(float(p[1]))
+            self._ack(cmd, denied if why else ok, msg, addr, why)
+        elif cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, interval_us = int(p[0]), float(p[1])
+            if mid not in DEFAULT_INTERVALS_S:
+                self._ack(cmd, unsupported, msg, addr, f"message {mid} is not streamed by this vehicle")
+                return
+            if interval_us == 0:
+                self.intervals_s[mid] = DEFAULT_INTERVALS_S[mid]
+            elif interval_us < 0:
+                self.intervals_s[mid] = 0.0
+            else:
+                self.intervals_s[mid] = max(interval_us / 1e6, 0.01)
+            self.next_due_s[mid] = self._t_s
+            self._ack(cmd, ok, msg, addr)
+        elif cmd == M.MAV_CMD_DO_REPOSITION and frame is not None:
+            if frame not in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                             M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+                self._ack(cmd, unsupported, msg, addr, f"DO_REPOSITION frame {frame} not supported")
+                return
+            north, east = global_e7_to_ned(int(p[4]), int(p[5]), self.home.lat_deg, self.home.lon_deg)
+            if math.hypot(north, east) > 100_000:
+                self._ack(cmd, denied, msg, addr, "DO_REPOSITION point more than 100 km away")
+                return
+            alt = self._relative_alt(p[6], frame) if math.isfinite(float(p[6])) else None
+            why = ap.reposition(north, east, alt, bool(int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
+            self._ack(cmd, denied if why else ok, msg, addr, why)
+        elif cmd == M.MAV_CMD_REQUEST_MESSAGE and int(p[0]) in DEFAULT_INTERVALS_S:
+            built = self._build(int(p[0]))
+            self._ack(cmd, ok, msg, addr)
+            if built is not None:
+                self._send(built, addr)
+        else:
+            self._ack(cmd, unsupported, msg, addr, f"command {cmd} not supported")
+
+    def _attitude_target(self, msg: M.MAVLink_message) -> None:
+        # ArduPlane inverts the ignore mask; roll is taken from q when bit 0 or 7 says so.
+        mask = (msg.type_mask ^ 0xFF) & 0b10000111
+        if not (mask & 0b10000001 or mask == 0b10000000):
+            self.counters.unexpected += 1
+            return
+        q = tuple(float(v) for v in msg.q)
+        if not all(math.isfinite(v) for v in q) or abs(sum(v * v for v in q) - 1.0) > 0.1:
+            self.counters.unexpected += 1
+            return
+        if self.autopilot.force_roll(quaternion_to_roll(q), self._t_s) is None:
+            self.counters.attitude_targets += 1
+            self.last_attitude_target_ms = int(msg.time_boot_ms)
+
+    def _guided_item(self, msg: M.MAVLink_message, addr: tuple[str, int], integer: bool) -> None:
+        """A mission item with current=2 is ArduPilot's 'fly to this point' in GUIDED."""
+        if msg.current != 2:
+            self.counters.unexpected += 1
+            self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                   M.MAV_MISSION_UNSUPPORTED), addr)
+            return
+        lat_e7, lon_e7 = (msg.x, msg.y) if integer else (int(msg.x * 1e7), int(msg.y * 1e7))
+        north, east = global_e7_to_ned(lat_e7, lon_e7, self.home.lat_deg, self.home.lon_deg)
+        why = self.autopilot.reposition(north, east, self._relative_alt(msg.z, msg.frame), change_mode=False)
+        result = M.MAV_MISSION_ERROR if why else M.MAV_MISSION_ACCEPTED
+        if why:
+            self._statustext(why, addr)
+        self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), result), addr)
+
+
+def make_endpoints(scenario, autopilots: dict[str, Autopilot], host: str = "127.0.0.1",
+                   base_port: int = 0) -> dict[str, MavlinkEndpoint]:
+    """One endpoint per vehicle; system id = vehicle number; ports base_port+number (0: any)."""
+    home = _Home(scenario.home_lat_deg, scenario.home_lon_deg, scenario.home_alt_m)
+    out = {}
+    for i, v in enumerate(scenario.vehicles, start=1):
+        out[v.id] = MavlinkEndpoint(v.id, i, autopilots[v.id], home, host, base_port + i if base_port else 0)
+    return out
