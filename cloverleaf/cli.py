@@ -283,6 +283,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("cloverleaf: interrupted", file=sys.stderr)
         return 130
+    except (OSError, TimeoutError) as exc:  # ports in use, unreachable autopilots, missing files
+        print(f"cloverleaf: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -75,7 +75,11 @@ class MavlinkEndpoint:
 
     def __post_init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((self.host, self.port))
+        try:
+            self.sock.bind((self.host, self.port))
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(f"{self.vehicle_id}: cannot bind MAVLink UDP {self.host}:{self.port}: {exc.strerror}") from None
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.mav = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)

@@ -67,6 +67,13 @@ def test_realtime_launch(scenario_dir, tmp_path):
     assert out["coverage"] >= 0.93
 
 
+def test_mavlink_launch_flies_through_bridges_and_autopilots(scenario_dir, tmp_path):
+    out = run_launch(scenario_dir / "case4.toml", tmp_path, "--link", "mavlink")
+    assert out["coverage"] >= 0.93 and out["overlap"] <= 0.05
+    mav = out["mesh"]["mavlink"]
+    assert all(v["attitude_targets"] > 500 and v["denied"] == 0 for v in mav.values())
+
+
 def test_sigterm_stops_the_launch_and_every_child(scenario_dir, tmp_path):
     proc = subprocess.Popen([*CLI, "launch", str(scenario_dir / "case4.toml"), "--quiet", "--clock", "realtime"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

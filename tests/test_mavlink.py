@@ -1,0 +1,420 @@
+"""MAVLink: unit conversions, the simulated autopilot, its UDP endpoint driven by a
+pymavlink ground station, the agent's bridge, garbage on the ports."""
+
+import math
+import os
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink import mavutil
+
+from cloverleaf import mavunits as mu
+from cloverleaf.models import Limits
+from cloverleaf.scenario import load_scenario
+from sim.autopilot import MODES, ROLL_OVERRIDE_S, Autopilot, InnerLoop
+from sim.mavlink_endpoint import make_endpoints
+
+M = mavutil.mavlink
+LAT0, LON0 = 40.7934, -77.86
+
+
+# ------------------------------------------------------------------ unit conversions
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-5000, 5000), st.floats(-5000, 5000), st.floats(-60, 60), st.floats(-179, 179))
+def test_ned_global_round_trip_within_2cm(n, e, lat0, lon0):
+    lat, lon = mu.ned_to_global_e7(n, e, lat0, lon0)
+    n2, e2 = mu.global_e7_to_ned(lat, lon, lat0, lon0)
+    assert math.hypot(n - n2, e - e2) < 0.02
+
+
+@given(st.floats(-1e5, 1e5))
+def test_mm_and_cm_s_round_trip(x):
+    assert abs(mu.mm_to_m(mu.m_to_mm(x)) - x) <= 0.0005 + 1e-9
+    assert abs(mu.cm_s_to_m_s(mu.m_s_to_cm_s(x)) - x) <= 0.005 + 1e-9
+
+
+@given(st.floats(-50, 50))
+def test_heading_cdeg_wraps_and_round_trips(psi):
+    c = mu.heading_rad_to_cdeg(psi)
+    assert 0 <= c < 36000
+    assert abs(mu.wrap_pi(mu.cdeg_to_heading_rad(c) - psi)) < math.radians(0.01)
+
+
+@given(st.floats(-math.pi / 2 + 1e-3, math.pi / 2 - 1e-3))
+def test_roll_quaternion_round_trip(roll):
+    q = mu.roll_to_quaternion(roll)
+    assert sum(v * v for v in q) == pytest.approx(1.0)
+    assert mu.quaternion_to_roll(q) == pytest.approx(roll, abs=1e-12)
+
+
+@given(st.floats(-30, 30), st.floats(-30, 30))
+def test_wind_round_trip(wn, we):
+    d, s = mu.wind_to_mavlink((wn, we))
+    assert mu.wind_from_mavlink(d, s) == pytest.approx((wn, we), abs=1e-9)
+
+
+def test_west_wind_comes_from_270():
+    d, s = mu.wind_to_mavlink((0.0, 7.717))  # air moving east
+    assert d % 360 == pytest.approx(270.0) and s == pytest.approx(7.717)
+
+
+# ----------------------------------------------------------------------- autopilot
+def fly(ap, x, t0, seconds, dt=0.05):
+    from cloverleaf.models import rk4_step
+
+    t = t0
+    for _ in range(int(round(seconds / dt))):
+        u = ap.step(x, t, dt, np.zeros(2))
+        x = rk4_step(x, lambda _t: u, t, dt, np.zeros(2))
+        t += dt
+    return x, t
+
+
+def test_roll_follows_a_first_order_lag():
+    ap = Autopilot(Limits(), np.array([0, 0, 20.0, 0]), 91.44, InnerLoop(roll_tau_s=0.5,
+                                                                         roll_rate_max_rad_s=10.0))
+    ap.set_mode(MODES["GUIDED"], np.zeros(4))
+    target = math.radians(20)
+    ap.force_roll(target, 0.0)
+    x, _ = fly(ap, np.array([0, 0, 20.0, 0]), 0.0, 0.5, dt=0.005)
+    assert ap.bank_rad / target == pytest.approx(1 - math.exp(-1), abs=0.02)
+
+
+def test_roll_rate_is_limited():
+    ap = Autopilot(Limits(), np.array([0, 0, 20.0, 0]), 91.44, InnerLoop(roll_tau_s=0.05,
+                                                                         roll_rate_max_rad_s=math.radians(30)))
+    ap.set_mode(MODES["GUIDED"], np.zeros(4))
+    ap.force_roll(math.radians(30), 0.0)
+    fly(ap, np.array([0, 0, 20.0, 0]), 0.0, 0.5)
+    assert ap.bank_rad == pytest.approx(math.radians(15), abs=math.radians(1))
+
+
+def test_airspeed_follows_target_at_the_acceleration_limit():
+    ap = Autopilot(Limits(), np.array([0, 0, 12.0, 0]), 91.44)
+    assert ap.change_speed(26.0) is None
+    x, _ = fly(ap, np.array([0, 0, 12.0, 0]), 0.0, 1.0)
+    assert x[2] == pytest.approx(12.0 + 3.048, abs=0.1)
+    assert ap.change_speed(40.0) is not None  # outside the envelope: refused
+
+
+def test_roll_override_times_out_after_3s_and_falls_back_to_loiter():
+    x0 = np.array([0.0, 0.0, 15.0, 0.0])
+    ap = Autopilot(Limits(), x0, 91.44)
+    assert ap.force_roll(0.3, 0.0) is not None  # not in GUIDED: ignored
+    ap.set_mode(MODES["GUIDED"], x0)
+    ap.reposition(-500.0, 0.0, None, change_mode=False)  # guided point behind us
+    assert ap.force_roll(0.0, 0.0) is None
+    assert ap.roll_command(x0, ROLL_OVERRIDE_S - 0.01, np.zeros(2)) == 0.0
+    assert abs(ap.roll_command(x0, ROLL_OVERRIDE_S + 0.01, np.zeros(2))) > math.radians(10)
+    x, t = fly(ap, x0, ROLL_OVERRIDE_S + 0.01, 120.0)
+    assert math.hypot(x[0] + 500.0, x[1]) < ap.loop.loiter_radius_m * 1.6  # it went and circles there
+
+
+def test_unsupported_mode_is_refused_with_a_reason():
+    ap = Autopilot(Limits(), np.zeros(4) + [0, 0, 15, 0], 91.44)
+    why = ap.set_mode(MODES["AUTO"], np.zeros(4))
+    assert why and "AUTO" in why and ap.mode == MODES["FBWA"]
+
+
+# ---------------------------------------------------------------- endpoint over UDP
+class Vehicle:
+    """One simulated vehicle endpoint serviced on a thread, flying a kinematic model."""
+
+    def __init__(self, scenario_dir):
+        self.scenario = load_scenario(scenario_dir / "case2.toml")
+        v = self.scenario.vehicles[0]
+        self.ap = Autopilot(v.limits, v.initial_state(), v.alt_m)
+        self.ep = make_endpoints(self.scenario, {v.id: self.ap})[v.id]
+        self.x = v.initial_state()
+        self.t = 0.0
+        self.paused = threading.Event()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.loop, daemon=True)
+        self.thread.start()
+
+    def loop(self):
+        from cloverleaf.models import rk4_step
+
+        while not self.stop.is_set():
+            self.ep.poll(0.01)
+            if self.paused.is_set():
+                continue
+            u = self.ap.step(self.x, self.t, 0.02, np.zeros(2))
+            self.x = rk4_step(self.x, lambda _t: u, self.t, 0.02, np.zeros(2))
+            self.t += 0.02
+            self.ep.update(self.x, self.t, np.zeros(2))
+            time.sleep(0.005)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(2)
+        self.ep.close()
+
+
+@pytest.fixture
+def vehicle(scenario_dir):
+    v = Vehicle(scenario_dir)
+    yield v
+    v.close()
+
+
+def gcs(vehicle):
+    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.ep.port}", source_system=250)
+    m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+    assert hb is not None
+    return m, hb
+
+
+TEXTS: list[str] = []
+
+
+def ack(m, command, timeout=3):
+    """The ACK for `command`; STATUSTEXTs seen on the way are kept in TEXTS."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        a = m.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.5)
+        if a is not None and a.get_type() == "STATUSTEXT":
+            TEXTS.append(a.text)
+        elif a is not None and a.command == command:
+            return a
+    return None
+
+
+def test_heartbeat_says_armed_fixed_wing_ardupilot(vehicle):
+    m, hb = gcs(vehicle)
+    assert hb.type == M.MAV_TYPE_FIXED_WING and hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == MODES["FBWA"]
+    assert m.mode_mapping()["GUIDED"] == 15
+    for kind in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SYS_STATUS", "WIND"):
+        assert m.recv_match(type=kind, blocking=True, timeout=3) is not None, kind
+
+
+def test_set_mode_guided_and_unsupported_mode(vehicle):
+    m, _ = gcs(vehicle)
+    m.set_mode("GUIDED")
+    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ap.mode == MODES["GUIDED"]
+    TEXTS.clear()
+    m.set_mode("AUTO")
+    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_DENIED
+    assert any("not supported" in t for t in TEXTS)
+    assert vehicle.ap.mode == MODES["GUIDED"]
+
+
+def test_reposition_sets_the_guided_point_and_altitude(vehicle):
+    m, _ = gcs(vehicle)
+    lat, lon = mu.ned_to_global_e7(300.0, -200.0, vehicle.scenario.home_lat_deg, vehicle.scenario.home_lon_deg)
+    m.mav.command_int_send(1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0, -1,
+                           M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0, lat, lon, 120.0)
+    assert ack(m, M.MAV_CMD_DO_REPOSITION).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ap.mode == MODES["GUIDED"]
+    assert vehicle.ap.guided_ne_m == pytest.approx((300.0, -200.0), abs=0.05)
+    assert vehicle.ap.guided_alt_m == pytest.approx(120.0)
+
+
+def test_change_speed_and_its_refusal(vehicle):
+    m, _ = gcs(vehicle)
+    m.mav.command_long_send(1, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 14.0, -1, 0, 0, 0, 0)
+    assert ack(m, M.MAV_CMD_DO_CHANGE_SPEED).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ap.target_speed_m_s == 14.0
+    m.mav.command_long_send(1, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 99.0, -1, 0, 0, 0, 0)
+    assert ack(m, M.MAV_CMD_DO_CHANGE_SPEED).result == M.MAV_RESULT_DENIED
+    assert vehicle.ap.target_speed_m_s == 14.0
+
+
+def test_message_interval_changes_the_stream_rate(vehicle):
+    m, _ = gcs(vehicle)
+    m.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_WIND, -1, 0, 0, 0, 0, 0)
+    assert ack(m, M.MAV_CMD_SET_MESSAGE_INTERVAL).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ep.intervals_s[M.MAVLINK_MSG_ID_WIND] == 0.0
+    m.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 9999, 1e5, 0, 0, 0, 0, 0)
+    assert ack(m, M.MAV_CMD_SET_MESSAGE_INTERVAL).result == M.MAV_RESULT_UNSUPPORTED
+
+
+def test_attitude_target_roll_only(vehicle):
+    m, _ = gcs(vehicle)
+    m.set_mode("GUIDED")
+    ack(m, M.MAV_CMD_DO_SET_MODE)
+    q = mu.roll_to_quaternion(math.radians(-20))
+    m.mav.set_attitude_target_send(0, 1, 1, 0xC6, q, 0, 0, 0, 0)
+    deadline = time.monotonic() + 3
+    while abs(vehicle.ap.forced_roll_rad - math.radians(-20)) > 1e-3 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert vehicle.ap.forced_roll_rad == pytest.approx(math.radians(-20), abs=1e-4)
+    before = vehicle.ap.forced_roll_rad
+    m.mav.set_attitude_target_send(0, 1, 1, 0xFF, mu.roll_to_quaternion(0.4), 0, 0, 0, 0)  # ignores all
+    time.sleep(0.3)
+    assert vehicle.ap.forced_roll_rad == before
+
+
+def test_garbage_and_unexpected_messages_change_nothing(vehicle):
+    m, _ = gcs(vehicle)
+    snapshot = (vehicle.ap.mode, vehicle.ap.target_speed_m_s, vehicle.ap.guided_ne_m, vehicle.ap.forced_roll_t_s)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        s.sendto(rng.integers(0, 256, rng.integers(1, 300), dtype=np.uint8).tobytes(), ("127.0.0.1", vehicle.ep.port))
+    s.close()
+    # valid but unexpected: telemetry a vehicle never expects, commands for another system
+    m.mav.global_position_int_send(0, 1, 2, 3, 4, 5, 6, 7, 8)
+    m.mav.param_request_list_send(1, 1)
+    m.mav.command_long_send(7, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0)
+    time.sleep(0.5)
+    assert vehicle.thread.is_alive()
+    assert (vehicle.ap.mode, vehicle.ap.target_speed_m_s, vehicle.ap.guided_ne_m, vehicle.ap.forced_roll_t_s) == snapshot
+    assert vehicle.ep.counters.bad_data > 0 and vehicle.ep.counters.unexpected >= 3
+    assert m.recv_match(type="HEARTBEAT", blocking=True, timeout=3) is not None  # still talking
+
+
+# --------------------------------------------------------------------------- bridge
+def make_bridge(vehicle, **kw):
+    from agents.mavlink_bridge import BridgeConfig, MavlinkBridge
+
+    s = vehicle.scenario
+    return MavlinkBridge(BridgeConfig(connection=f"udpout:127.0.0.1:{vehicle.ep.port}", vehicle_id="uav1",
+                                      home_lat_deg=s.home_lat_deg, home_lon_deg=s.home_lon_deg, alt_m=91.44, **kw))
+
+
+def test_bridge_state_matches_truth_and_enters_guided(vehicle):
+    bridge = make_bridge(vehicle)
+    try:
+        bridge.start()
+        deadline = time.monotonic() + 5
+        while (bridge.latest_state() is None or vehicle.ap.mode != MODES["GUIDED"]) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        st = bridge.latest_state()
+        assert vehicle.ap.mode == MODES["GUIDED"]
+        vehicle.paused.set()
+        time.sleep(0.2)
+        vehicle.ep.next_due_s = {mid: 0.0 for mid in vehicle.ep.next_due_s}  # report now
+        vehicle.ep.update(vehicle.x, vehicle.t, np.zeros(2))
+        time.sleep(0.2)
+        st = bridge.latest_state()
+        assert st.t_s == pytest.approx(vehicle.t, abs=1e-3)
+        assert st.state[:2] == pytest.approx(vehicle.x[:2], abs=0.05)
+        assert st.state[2] == pytest.approx(vehicle.x[2], abs=1e-3)
+        assert mu.wrap_pi(st.state[3] - vehicle.x[3]) == pytest.approx(0.0, abs=1e-5)
+    finally:
+        bridge.close()
+
+
+def test_bridge_flies_a_plan_and_notices_a_lost_link(vehicle):
+    from agents.plan import Plan
+
+    bridge = make_bridge(vehicle)
+    try:
+        bridge.start()
+        t = np.linspace(0, 400, 11)
+        plan = Plan(t, np.tile([0, 0, 15.0, 0], (11, 1)), np.tile([0.0, math.radians(15)], (11, 1)), (0.0, 0.0), 91.44)
+        bridge.fly(plan)
+        deadline = time.monotonic() + 5
+        while vehicle.ap.forced_roll_t_s is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert vehicle.ap.forced_roll_rad == pytest.approx(math.radians(15), abs=1e-3)
+        assert not bridge.link_lost
+        vehicle.stop.set()  # the autopilot goes silent
+        deadline = time.monotonic() + 6
+        while not bridge.link_lost and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert bridge.link_lost and "link lost" in bridge.status_note()
+    finally:
+        bridge.close()
+
+
+def test_bridge_reports_rejected_commands(vehicle):
+    bridge = make_bridge(vehicle)
+    try:
+        bridge.start()
+        bridge._command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, 99.0, -1)
+        deadline = time.monotonic() + 3
+        while not bridge.rejected and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert bridge.rejected and "rejected" in bridge.status_note()
+    finally:
+        bridge.close()
+
+
+# ------------------------------------------------------------- ground station: MAVProxy
+def test_mavproxy_switches_to_guided_and_flies_to_a_point(scenario_dir, tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    exe = shutil.which("mavproxy.py") or (os.path.join(os.path.dirname(sys.executable), "mavproxy.py"))
+    if not os.path.exists(exe):
+        pytest.skip("MAVProxy is not installed (pip install MAVProxy); pymavlink-as-ground-station tests cover this")
+    from cloverleaf.launch import free_port
+
+    port = free_port(socket.SOCK_DGRAM)
+    sim = subprocess.Popen([sys.executable, "-m", "cloverleaf.cli", "sim", str(scenario_dir / "case2.toml"),
+                            "--mavlink-ports", str(port), "--no-agents", "--clock", "realtime",
+                            "--listen", f"tcp/127.0.0.1:{free_port()}"], stdout=subprocess.PIPE, text=True)
+    try:
+        while "ready" not in sim.stdout.readline():
+            pass
+        s = load_scenario(scenario_dir / "case2.toml")
+        lat = s.home_lat_deg + math.degrees(500.0 / mu.EARTH_RADIUS_M)  # ~1.4 km from the start
+        lon = s.home_lon_deg + math.degrees(400.0 / (mu.EARTH_RADIUS_M * math.cos(math.radians(s.home_lat_deg))))
+        proc = subprocess.Popen([exe, f"--master=udpout:127.0.0.1:{port}", "--non-interactive",
+                                 "--default-modules=mode", f"--cmd=mode guided; guided {lat:.7f} {lon:.7f} 100"],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        seen = ""
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not ("DO_REPOSITION: ACCEPTED" in seen and "GUIDED" in seen):
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen += line
+        proc.terminate()
+        proc.wait(timeout=10)
+        assert "DO_SET_MODE: ACCEPTED" in seen and "DO_REPOSITION: ACCEPTED" in seen, seen
+        # watch it fly there (pymavlink as a second ground station)
+        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=251)
+        m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        assert hb.custom_mode == MODES["GUIDED"]
+        first = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
+        d0 = math.hypot(*mu.global_e7_to_ned(first.lat, first.lon, lat, lon))
+        time.sleep(8)
+        last = None
+        for _ in range(50):
+            last = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=1) or last
+        d1 = math.hypot(*mu.global_e7_to_ned(last.lat, last.lon, lat, lon))
+        assert d1 < d0 - 50, (d0, d1)
+        assert abs(last.relative_alt / 1000 - 91.44) > 0.5  # climbing towards the commanded 100 m
+    finally:
+        sim.terminate()
+        sim.wait(timeout=10)
+
+
+def test_garbage_sent_to_the_bridge_changes_nothing(vehicle):
+    bridge = make_bridge(vehicle)
+    try:
+        bridge.start()
+        deadline = time.monotonic() + 5
+        while bridge.latest_state() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        vehicle.paused.set()
+        time.sleep(0.3)
+        before = bridge.latest_state()
+        host, port = bridge.conn.port.getsockname()
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        rng = np.random.default_rng(1)
+        for _ in range(2000):
+            s.sendto(rng.integers(0, 256, rng.integers(1, 300), dtype=np.uint8).tobytes(), ("127.0.0.1", port))
+        # a well-formed message from a stranger (system 42) claiming another position
+        stranger = mavutil.mavlink.MAVLink(None, srcSystem=42, srcComponent=1)
+        s.sendto(stranger.global_position_int_encode(999, 1, 2, 3, 4, 5, 6, 7, 8).pack(stranger), ("127.0.0.1", port))
+        s.close()
+        time.sleep(0.5)
+        assert bridge._reader.is_alive()
+        assert bridge.latest_state() is before
+    finally:
+        bridge.close()
