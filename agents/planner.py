@@ -34,7 +34,7 @@ from cloverleaf.models import (
     Surrogate,
     aircraft_rhs,
     smooth_min,
-    target_in_view_surrogate,
+    target_in_view_surrogate_parts,
 )
 
 log = logging.getLogger(__name__)
@@ -45,7 +45,11 @@ class Weights:
     """Objective weights (SPEC §4); each term is normalised so 1.0 means 'at the limit'.
 
     L = accel (a/a_max)^2 + bank (phi/phi_max)^2 + distance (d/distance_scale_m)^2
-        + view * sum_targets J_tiv,team
+        + view * sum_targets J_tiv,team + overlap * sum_targets (1 - J_own)(1 - J_peers)
+
+    The overlap term is the paper's "simultaneous coverage is not advantageous" made an
+    incentive: with three or more aircraft the team minimum alone leaves an agent
+    indifferent to watching what a peer already watches.
     """
 
     accel: float = 0.01
@@ -53,6 +57,7 @@ class Weights:
     distance: float = 0.2
     distance_scale_m: float = 500.0
     view: float = 1.0
+    overlap: float = 0.3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,6 +116,50 @@ class NlpInstance:
     x0: np.ndarray
 
 
+def transcribe(X: ca.SX, U: ca.SX, wind: ca.SX, seg: ca.SX) -> tuple[list, list, list]:
+    """Hermite–Simpson defects of one aircraft's node states X (4, n+1) and controls U
+    (2, n+1), and its states/controls on the interleaved node/midpoint grid."""
+    n = X.shape[1] - 1
+    rhs = lambda x, u: aircraft_rhs(x, u, wind)  # noqa: E731
+    F = [rhs(X[:, i], U[:, i]) for i in range(n + 1)]
+    defects, grid_x, grid_u = [], [], []
+    for i in range(n):
+        x_c = midpoint_state(X[:, i], X[:, i + 1], F[i], F[i + 1], seg)
+        u_c = midpoint_control(U[:, i], U[:, i + 1])
+        defects.append(rhs(x_c, u_c) - midpoint_slope(X[:, i], X[:, i + 1], F[i], F[i + 1], seg))
+        grid_x += [X[:, i], x_c]
+        grid_u += [U[:, i], u_c]
+    grid_x.append(X[:, n])
+    grid_u.append(U[:, n])
+    return defects, grid_x, grid_u
+
+
+def ipopt_options(max_iter: int, max_wall_s: float) -> dict:
+    return {
+        "print_time": False,
+        "calc_lam_p": False,  # parametric sensitivities: unused, and ~0.3 ms a solve
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": max_iter,
+        "ipopt.max_wall_time": max_wall_s,
+        "ipopt.tol": 1e-5,
+        "ipopt.acceptable_tol": 1e-3,
+        "ipopt.acceptable_iter": 3,
+        "ipopt.mu_strategy": "adaptive",
+    }
+
+
+def state_bounds(lim: Limits, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    lb = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (n_nodes, 1)).ravel()
+    ub = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (n_nodes, 1)).ravel()
+    return lb, ub
+
+
+def control_bounds(lim: Limits, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    ub = np.tile([lim.accel_max_m_s2, lim.bank_max_rad], (n_nodes, 1)).ravel()
+    return -ub, ub
+
+
 class Planner:
     """Hermite–Simpson NLP for one aircraft; `solve` is the only per-cycle call."""
 
@@ -126,7 +175,7 @@ class Planner:
         c, w, lim, cam, sur = self.cfg, self.cfg.weights, self.cfg.limits, self.cfg.camera, self.cfg.surrogate
         return np.array([
             c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
-            w.accel, w.bank, w.distance, w.distance_scale_m, w.view,
+            w.accel, w.bank, w.distance, w.distance_scale_m, w.view, w.overlap,
             cam.width_px, cam.height_px, cam.focal_px,
             sur.max_sharpness, sur.clip_sharpness, sur.team_sharpness, sur.depth_eps_m2, sur.guide,
         ], dtype=float)
@@ -144,21 +193,11 @@ class Planner:
         peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_peer_slots * cfg.n_targets)
         k = ca.SX.sym("k", len(self._constants()))
         seg, alt, a_max, bank_max = k[0], k[1], k[2], k[3]
-        w = Weights(accel=k[4], bank=k[5], distance=k[6], distance_scale_m=k[7], view=k[8])
-        cam = Camera(width_px=k[9], height_px=k[10], focal_px=k[11])
-        sur = Surrogate(max_sharpness=k[12], clip_sharpness=k[13], team_sharpness=k[14], depth_eps_m2=k[15], guide=k[16])
+        w = Weights(accel=k[4], bank=k[5], distance=k[6], distance_scale_m=k[7], view=k[8], overlap=k[9])
+        cam = Camera(width_px=k[10], height_px=k[11], focal_px=k[12])
+        sur = Surrogate(max_sharpness=k[13], clip_sharpness=k[14], team_sharpness=k[15], depth_eps_m2=k[16], guide=k[17])
 
-        rhs = lambda x, u: aircraft_rhs(x, u, wind)  # noqa: E731
-        F = [rhs(X[:, i], U[:, i]) for i in range(cfg.n_nodes)]
-        defects, grid_x, grid_u = [], [], []
-        for i in range(n):
-            x_c = midpoint_state(X[:, i], X[:, i + 1], F[i], F[i + 1], seg)
-            u_c = midpoint_control(U[:, i], U[:, i + 1])
-            defects.append(rhs(x_c, u_c) - midpoint_slope(X[:, i], X[:, i + 1], F[i], F[i + 1], seg))
-            grid_x += [X[:, i], x_c]
-            grid_u += [U[:, i], u_c]
-        grid_x.append(X[:, n])
-        grid_u.append(U[:, n])
+        defects, grid_x, grid_u = transcribe(X, U, wind, seg)
 
         quad = simpson_weights(n, 1.0)
         cost = 0
@@ -169,26 +208,21 @@ class Planner:
                 tgt = tracks[0:2, j] + tracks[2:4, j] * offset_s
                 d2 = (x[0] - tgt[0]) ** 2 + (x[1] - tgt[1]) ** 2
                 stage += w.distance * d2 / w.distance_scale_m**2
-                own = target_in_view_surrogate(x, u[BANK], alt, tgt, cam, sur)
+                clipped, off_axis = target_in_view_surrogate_parts(x, u[BANK], alt, tgt, cam, sur)
+                own = clipped + sur.guide * off_axis
                 others = [peers[g, j * cfg.n_peer_slots + s] for s in range(cfg.n_peer_slots)]
                 stage += w.view * smooth_min([own, *others], sur.team_sharpness)
+                if cfg.n_peer_slots > 1:  # with one peer the team minimum already staggers
+                    # smooth "in view" indicators (logistic in 1 - J): the parabolic J
+                    # itself is almost 1 near the image edge, where the target still counts
+                    in_view = lambda j: 1.0 / (1.0 + ca.exp(-10.0 * (1.0 - j)))  # noqa: E731
+                    stage += w.overlap * in_view(clipped) * in_view(smooth_min(others, sur.team_sharpness))
             cost += quad[g] * seg * stage
 
         dec = ca.veccat(X_free, U)
         par = ca.veccat(x0, tracks, wind, peers, k)
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
-        opts = {
-            "print_time": False,
-            "calc_lam_p": False,  # parametric sensitivities: unused, and ~0.3 ms a solve
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": cfg.max_iter,
-            "ipopt.max_wall_time": cfg.max_wall_s,
-            "ipopt.tol": 1e-5,
-            "ipopt.acceptable_tol": 1e-3,
-            "ipopt.acceptable_iter": 3,
-            "ipopt.mu_strategy": "adaptive",
-        }
+        opts = ipopt_options(cfg.max_iter, cfg.max_wall_s)
         # A warm start is close to the answer: reuse the previous multipliers too, which
         # roughly halves the iterations of a replan and keeps it near the last plan.
         warm_opts = {**opts, "ipopt.warm_start_init_point": "yes"}
@@ -205,13 +239,10 @@ class Planner:
         self.objective_fn = ca.Function("f", [dec, par], [cost])
         self.constraints_fn = ca.Function("g", [dec, par], [ca.veccat(*defects)])
 
-        lim = cfg.limits
-        lb_x = np.tile([-np.inf, -np.inf, lim.speed_min_m_s, -np.inf], (n, 1))
-        ub_x = np.tile([np.inf, np.inf, lim.speed_max_m_s, np.inf], (n, 1))
-        lb_u = np.tile([-lim.accel_max_m_s2, -lim.bank_max_rad], (cfg.n_nodes, 1))
         # veccat stacks column by column: nodes 1..n's states, then every node's control.
-        self._lbw = np.concatenate([lb_x.ravel(), lb_u.ravel()])
-        self._ubw = np.concatenate([ub_x.ravel(), -lb_u.ravel()])
+        (lb_x, ub_x), (lb_u, ub_u) = state_bounds(cfg.limits, n), control_bounds(cfg.limits, cfg.n_nodes)
+        self._lbw = np.concatenate([lb_x, lb_u])
+        self._ubw = np.concatenate([ub_x, ub_u])
 
     # -- per-cycle ------------------------------------------------------------------
     def peer_profile(self, t0_s: float, peer_plans: Sequence[Plan], tracks: Sequence[TargetTrack]) -> np.ndarray:

@@ -177,10 +177,10 @@ def smooth_min(values: Sequence[Any], k: float) -> Any:
     return m - np.log(np.exp(-k * (arr - m)).sum(axis=0)) / k
 
 
-def target_in_view_surrogate(
+def target_in_view_surrogate_parts(
     x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any, camera: Camera, sur: Surrogate
-) -> Any:
-    """Smooth stand-in for `target_in_view_cost`.
+) -> tuple[Any, Any]:
+    """(smooth J_tiv in [0, 1], camera off-axis measure (1 - cos)/2 in [0, 1]).
 
     Squared projections over (r_bz^2 + eps) replace the division, so the expression is
     finite everywhere. Targets behind the image plane (r_bz <= 0) still come out >= 1
@@ -194,11 +194,21 @@ def target_in_view_surrogate(
     j = smooth_max2(jx, jy, sur.max_sharpness)
     k = sur.clip_sharpness
     clipped = 1.0 - _softplus(k * (1.0 - j), sym) / k
-    # The exact cost is flat outside the image, which leaves a gradient solver no hint
-    # that a fly-over would pay; a small term in the camera's off-axis angle,
-    # (1 - cos)/2 in [0, 1], points the camera at the target from anywhere.
     sqrt = ca.sqrt if sym else np.sqrt
     off_axis = 0.5 * (1.0 - r_bz / sqrt(r_bx**2 + r_by**2 + r_bz**2 + sur.depth_eps_m2))
+    return clipped, off_axis
+
+
+def target_in_view_surrogate(
+    x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any, camera: Camera, sur: Surrogate
+) -> Any:
+    """Smooth stand-in for `target_in_view_cost` used by the optimiser.
+
+    The exact cost is flat outside the image, which leaves a gradient solver no hint that
+    a fly-over would pay; a small term in the camera's off-axis angle (weight `guide`)
+    points the camera at the target from anywhere.
+    """
+    clipped, off_axis = target_in_view_surrogate_parts(x, bank_rad, alt_m, target_ne_m, camera, sur)
     return clipped + sur.guide * off_axis
 
 

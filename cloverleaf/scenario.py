@@ -18,7 +18,7 @@ import numpy as np
 from agents.planner import PlannerConfig, Weights
 from cloverleaf.models import Camera, Limits, Surrogate
 
-SCHEMES = ("sequential", "consensus")
+SCHEMES = ("sequential", "consensus", "central")  # central: one joint NLP, `cloverleaf run` only
 
 
 class ScenarioError(ValueError):
@@ -255,6 +255,7 @@ def _weights(t: _Table) -> Weights:
         distance=t.num("distance", d.distance, _non_negative),
         distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, _positive),
         view=t.num("view", d.view, _non_negative),
+        overlap=t.num("overlap", d.overlap, _non_negative),
     )
     t.done()
     return w

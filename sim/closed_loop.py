@@ -11,7 +11,7 @@ import time
 from typing import Callable
 
 from agents.plan import Plan
-from agents.runtime import PlanningAgent
+from agents.runtime import PlanningAgent, SolveStats
 from coordinator.schemes import consensus_cycle, sequential_cycle
 from cloverleaf.scenario import Scenario
 from sim.record import Recorder, RunRecord
@@ -32,6 +32,7 @@ def run_closed_loop(
     ps = scenario.planner
     agents = {v.id: agent_factory(v.id, scenario.planner_config(v.id), ps.replan_s) for v in scenario.vehicles}
     order = [v.id for v in scenario.vehicles]
+    central = CentralAgent(scenario) if ps.scheme == "central" else None
     rec = Recorder(world)
     rec.sample()
     steps_per_cycle = int(round(ps.replan_s / scenario.step_s))
@@ -46,7 +47,9 @@ def run_closed_loop(
         def solve(aid: str, peers: list[Plan]) -> Plan:
             return agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers)
 
-        if ps.scheme == "consensus":
+        if ps.scheme == "central":
+            plans = central.replan({aid: world.state(aid) for aid in order}, t0, tracks, world.wind_ne)
+        elif ps.scheme == "consensus":
             plans = consensus_cycle(order, plans, solve, ps.consensus_rounds)
         else:
             plans = sequential_cycle(order, plans, solve)
@@ -60,6 +63,36 @@ def run_closed_loop(
         if progress:
             progress(world.t_s)
 
-    return rec.finish(first_plans, {aid: a.stats for aid, a in agents.items()}, time.perf_counter() - wall0)
+    stats = {aid: (central.stats if central else a.stats) for aid, a in agents.items()}
+    return rec.finish(first_plans, stats, time.perf_counter() - wall0)
+
+
+class CentralAgent:
+    """The joint solve of every aircraft, with the same fallback rule as one agent: a
+    failed solve flies the last good plans while they cover the next replan period."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        from agents.central import CentralPlanner
+
+        cfgs = {v.id: scenario.planner_config(v.id) for v in scenario.vehicles}
+        self.planner = CentralPlanner(cfgs, compiled=len(cfgs) <= 4)
+        self.replan_s = scenario.planner.replan_s
+        self.last_good: dict[str, Plan] | None = None
+        self.stats = SolveStats()
+
+    def replan(self, x0s: dict, t0_s: float, tracks: list, wind_ne) -> dict[str, Plan]:
+        res = self.planner.solve(x0s, t0_s, tracks, wind_ne, warm=self.last_good)
+        st = self.stats
+        st.replans += 1
+        st.solve_times_s.append(res.solve_time_s)
+        st.iterations.append(res.iterations)
+        if res.success:
+            self.last_good = res.plans
+            return res.plans
+        st.failed_solves += 1
+        if self.last_good and min(p.end_s for p in self.last_good.values()) >= t0_s + self.replan_s:
+            st.fallbacks += 1
+            return self.last_good
+        return res.plans
 
 
