@@ -85,6 +85,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
     print(format_summary(summary))
+    if getattr(args, "report", None):
+        from sim.report import write_report
+
+        page = write_report(record, args.report, summary)
+        log.info("wrote report %s", page)
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
         log.info("wrote %s", args.json)
@@ -93,6 +98,24 @@ def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any
 
         plot_run(record, args.plot, summary=summary)
         log.info("wrote %s", args.plot)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from sim.record import load_record
+    from sim.report import write_report
+    from sim.summary import summarize
+
+    path = Path(args.run)
+    if path.is_dir():
+        path = path / "record.json"
+    if not path.exists():
+        print(f"cloverleaf report: no run record at {path} (write one with --report DIR)", file=sys.stderr)
+        return 2
+    record = load_record(path)
+    out = Path(args.out) if args.out else path.parent
+    page = write_report(record, out, summarize(record, window=args.window))
+    print(page)
+    return 0
 
 
 def _mesh(args: argparse.Namespace, scenario_name: str, mode: str) -> Any:
@@ -213,7 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--plot", metavar="FILE.png", help="draw paths, footprints and the view timeline")
     run.add_argument("--window", type=_window, metavar="A:B", help="also report coverage over mission time A..B s")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     run.set_defaults(func=cmd_run)
+
+    report = sub.add_parser("report", help="paper-style figures and a one-page summary of a saved run")
+    report.add_argument("run", help="a run record (record.json) or the directory --report wrote")
+    report.add_argument("--out", metavar="DIR", help="where to write (default: beside the record)")
+    report.add_argument("--window", type=_window, metavar="A:B")
+    report.set_defaults(func=cmd_report)
 
     launch = sub.add_parser("launch", help="start the simulator and one agent process per vehicle on this machine")
     launch.add_argument("scenario")
@@ -228,6 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="direct: the simulator flies the plans; mavlink: every agent flies its plan through "
                              "its MAVLink bridge and its vehicle's simulated autopilot")
     launch.add_argument("--quiet", action="store_true")
+    launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     launch.set_defaults(func=cmd_launch)
 
     simp = sub.add_parser("sim", help="the simulator process: truth, states, target fixes; flies the agents' plans")

@@ -77,6 +77,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     if cfg.scheme:
         scenario = scenario.with_scheme(cfg.scheme)
     scheme = scenario.planner.scheme
+    if scheme == "central":
+        raise LaunchError("the central scheme is the one-process baseline: use `cloverleaf run --scheme central`")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     mission = f"{scenario.name}-{os.getpid()}"
     workdir = Path(tempfile.mkdtemp(prefix="cloverleaf-launch-"))

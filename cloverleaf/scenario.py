@@ -74,6 +74,7 @@ class Scenario:
     home_lat_deg: float = 40.7934
     home_lon_deg: float = -77.8600
     home_alt_m: float = 350.0
+    raw: dict = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:
@@ -329,6 +330,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         planner=planner,
         vehicles=vehicles,
         targets=targets,
+        raw=data,
         **home_vals,
     )
 

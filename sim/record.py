@@ -95,6 +95,8 @@ def _plan_from(d: dict[str, Any]) -> Plan:
 
 def record_to_dict(rec: RunRecord) -> dict[str, Any]:
     return {
+        "scenario": rec.scenario.raw,
+        "scheme": rec.scenario.planner.scheme,
         "t_s": rec.t_s.tolist(),
         "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist()} for vid, tr in rec.tracks.items()},
         "target_ne": rec.target_ne.tolist(),
@@ -129,5 +131,11 @@ def save_record(rec: RunRecord, path: str | Path) -> None:
     tmp.replace(path)
 
 
-def load_record(path: str | Path, scenario: Scenario) -> RunRecord:
-    return record_from_dict(json.loads(Path(path).read_text()), scenario)
+def load_record(path: str | Path, scenario: Scenario | None = None) -> RunRecord:
+    """A saved run; without `scenario` the one stored in the record is used."""
+    data = json.loads(Path(path).read_text())
+    if scenario is None:
+        from cloverleaf.scenario import parse_scenario
+
+        scenario = parse_scenario(data["scenario"], str(path)).with_scheme(data.get("scheme", "sequential"))
+    return record_from_dict(data, scenario)

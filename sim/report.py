@@ -1,0 +1,109 @@
+"""`cloverleaf report`: the paper's figures and a one-page Markdown summary of a run.
+
+Figures (matplotlib, PNG): paths with camera footprints and the first plan (paper
+Fig. 4–7, 9), controls against time (Fig. 6), each UAV's distance to the target with the
+in-view stretches bold (Fig. 8). The summary page lists the SPEC §7 figures.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim.metrics import ranges_m  # noqa: E402
+from sim.plot import plot_run  # noqa: E402
+from sim.record import RunRecord, save_record  # noqa: E402
+from sim.summary import summarize, view_matrix  # noqa: E402
+
+
+def plot_controls(rec: RunRecord, path: Path) -> None:
+    fig, (ax_b, ax_a) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    t = rec.t_s
+    for vid, tr in rec.tracks.items():
+        ax_b.plot(t, np.degrees(tr.bank_rad), label=vid, lw=1)
+        accel = np.gradient(tr.states[2], t)
+        ax_a.plot(t, accel, label=vid, lw=1)
+    ax_b.set_ylabel("bank [deg]")
+    ax_a.set_ylabel("acceleration [m/s²]")
+    ax_a.set_xlabel("mission time [s]")
+    for ax in (ax_b, ax_a):
+        ax.grid(True, alpha=0.3)
+    ax_b.legend(fontsize=8, loc="upper right")
+    ax_b.set_title(f"{rec.scenario.name}: controls flown")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_ranges(rec: RunRecord, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(8, 4))
+    views = view_matrix(rec, 0)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (vid, tr) in enumerate(rec.tracks.items()):
+        r = ranges_m(tr, rec.target_ne[0])
+        c = colors[i % len(colors)]
+        ax.plot(rec.t_s, r, color=c, lw=0.8, label=vid)
+        ax.plot(rec.t_s, np.where(views[i], r, np.nan), color=c, lw=3.0)
+    ax.set_xlabel("mission time [s]")
+    ax.set_ylabel("distance to target [m]")
+    ax.set_title("distance to the target; bold where the target is in view (paper Fig. 8)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fmt(v: Any, spec: str = ".3f") -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | None = None) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = summary or summarize(rec)
+    save_record(rec, out / "record.json")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    plot_run(rec, out / "paths.png", summary=summary)
+    plot_controls(rec, out / "controls.png")
+    plot_ranges(rec, out / "ranges.png")
+    sm = summary["solve_ms"]
+    lines = [
+        f"# cloverleaf run: {summary['scenario']} ({summary['scheme']})",
+        "",
+        f"{len(rec.tracks)} UAV(s), {summary['duration_s']:g} s simulated in {summary['wall_s']:.1f} s of wall time.",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| coverage after first sight | {_fmt(summary['coverage'])} |",
+        f"| overlap (two or more see it) | {_fmt(summary['overlap'])} |",
+        f"| first sight | {_fmt(summary['first_sight_s'], '.1f')} s |",
+        f"| largest range after first sight | {_fmt(summary['max_range_m'], '.0f')} m |",
+        f"| replans / failed solves / fallbacks | {summary['replans']} / {summary['failed_solves']} / "
+        f"{summary.get('fallbacks', 0)} |",
+        f"| solve time median / p95 / max | {_fmt(sm['median'], '.2f')} / {_fmt(sm['p95'], '.2f')} / "
+        f"{_fmt(sm['max'], '.2f')} ms |",
+    ]
+    if "window" in summary:
+        w = summary["window"]
+        lines.append(f"| window {w['from_s']:g}–{w['to_s']:g} s coverage / overlap | {w['coverage']:.3f} / "
+                     f"{w['overlap']:.3f} |")
+    lines += ["", "| UAV | coverage | first sight s | max range m | replans | failed | median solve ms |",
+              "|---|---|---|---|---|---|---|"]
+    for vid, pv in summary["per_vehicle"].items():
+        lines.append(f"| {vid} | {_fmt(pv['coverage'])} | {_fmt(pv['first_sight_s'], '.1f')} | "
+                     f"{_fmt(pv['max_range_m'], '.0f')} | {pv['replans']} | {pv['failed_solves']} | "
+                     f"{_fmt(pv['solve_ms']['median'], '.2f')} |")
+    lines += ["", "## Paths, footprints and the first plan", "", "![paths](paths.png)", "",
+              "## Controls", "", "![controls](controls.png)", "",
+              "## Distance to the target", "", "![ranges](ranges.png)", ""]
+    page = out / "report.md"
+    page.write_text("\n".join(lines))
+    return page
