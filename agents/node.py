@@ -16,9 +16,11 @@ A peer whose plan is missing, late or stale simply contributes no coverage.
 
 from __future__ import annotations
 
+import heapq
 import logging
 import math
 import queue
+import random
 import threading
 import time
 from collections import deque
@@ -53,6 +55,9 @@ class AgentConfig:
     peer_wait_s: float = 2.0  # lockstep: longest wall wait for a peer's plan in one round
     stale_after_s: float = 10.0  # a peer plan that started longer ago than this is ignored
     queue_size: int = 10000
+    plan_loss: float = 0.0  # fault injection: drop this fraction of received peer plans
+    plan_delay_s: float = 0.0  # fault injection: hold every received peer plan this long
+    event_log: str | None = None
 
     @property
     def position(self) -> int:
@@ -98,11 +103,23 @@ class AgentNode:
         self.cycle = 0
         self.link = link
         self._held_at: tuple[float, float] | None = None
+        self.alive: set[str] = set()  # peers whose liveliness token is up
+        self.events: list[tuple[str, bool, float, float]] = []
+        self.injected_losses = 0
+        self._delayed: list[tuple[float, int, str, bytes]] = []
+        self._rng = random.Random(f"plan-loss-{cfg.vehicle_id}")
+        self._last_plan_bytes: bytes | None = None
+        from cloverleaf.eventlog import EventLog
+
+        self.log = EventLog(cfg.event_log, cfg.vehicle_id)
         topics = [self.keys.plan(), self.keys.target(), self.keys.tick()]
         if link is None:
             topics.append(self.keys.state(cfg.vehicle_id))
         for expr in topics:
             transport.subscribe(expr, self._enqueue)
+        transport.watch_liveliness(self.keys.alive(), self._on_liveliness)
+        transport.serve(self.keys.plan(cfg.vehicle_id), lambda: self._last_plan_bytes)
+        transport.declare_token(self.keys.alive(cfg.vehicle_id))
 
     # -- transport thread -----------------------------------------------------------
     def _enqueue(self, key: str, payload: bytes) -> None:
@@ -110,6 +127,20 @@ class AgentNode:
             self.inbox.put_nowait((key, payload))
         except queue.Full:
             self.dropped += 1
+
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        try:
+            self.inbox.put_nowait(("__alive__" + key, b"1" if alive else b"0"))
+        except queue.Full:
+            self.dropped += 1
+
+    def fetch_latest_plans(self, timeout_s: float = 1.0) -> int:
+        """A late joiner asks every peer for its latest plan (their queryables)."""
+        got = 0
+        for key, payload in self.transport.query(self.keys.plan(), timeout_s):
+            self.handle(key, payload)
+            got += 1
+        return got
 
     # -- agent thread ---------------------------------------------------------------
     def _next_seq(self) -> int:
@@ -122,7 +153,7 @@ class AgentNode:
         msg = StatusMsg(
             sender=self.cfg.vehicle_id, seq=self._next_seq(), t_s=self.state.t_s if self.state else 0.0,
             state=state, replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
-            dropped_messages=self.dropped, late_peer_plans=self.late_peer_plans,
+            dropped_messages=self.dropped, late_peer_plans=self.late_peer_plans, events=tuple(self.events) if final else (),
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
             iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0),
             note=(note or (self.link.status_note() if self.link is not None else ""))[:200],
@@ -130,6 +161,9 @@ class AgentNode:
         self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
 
     def handle(self, key: str, payload: bytes) -> None:
+        if key.startswith("__alive__"):
+            self._membership(self.keys.last_segment(key[len("__alive__"):]), payload == b"1")
+            return
         try:
             msg = decode(payload)
         except ProtocolError as exc:
@@ -143,6 +177,7 @@ class AgentNode:
                 self.dropped += 1  # a plan must come on its sender's own key
                 return
             self.history[msg.sender].append(msg)
+            self.log.write("peer_plan", peer=msg.sender, cycle=msg.cycle, round=msg.round, t_s=msg.t_s)
         elif isinstance(msg, StateMsg):
             if msg.vehicle == self.cfg.vehicle_id and (self.state is None or msg.t_s >= self.state.t_s):
                 self.state = msg
@@ -157,6 +192,35 @@ class AgentNode:
                 self.pending = _Round(msg.cycle, msg.t_s, 0, time.monotonic())
                 self.cycle = msg.cycle
 
+    def _membership(self, agent: str, alive: bool) -> None:
+        if agent == self.cfg.vehicle_id or agent not in self.cfg.team:
+            return
+        if alive == (agent in self.alive):
+            return
+        (self.alive.add if alive else self.alive.discard)(agent)
+        t = self.state.t_s if self.state else 0.0
+        self.events.append((agent, alive, t, time.time()))
+        self.log.write("membership", agent=agent, alive=alive, t_s=t)
+        log.info("%s: %s %s the team at t=%.1f s", self.cfg.vehicle_id, agent, "joined" if alive else "left", t)
+
+    def _receive(self, key: str, payload: bytes) -> None:
+        """Fault injection on the receiving side of plan messages, then handle."""
+        if "/plan/" in key and (self.cfg.plan_loss or self.cfg.plan_delay_s):
+            if self._rng.random() < self.cfg.plan_loss:
+                self.injected_losses += 1
+                return
+            if self.cfg.plan_delay_s > 0:
+                heapq.heappush(self._delayed, (time.monotonic() + self.cfg.plan_delay_s, len(self._delayed), key,
+                                               payload))
+                return
+        self.handle(key, payload)
+
+    def _release_delayed(self) -> None:
+        now = time.monotonic()
+        while self._delayed and self._delayed[0][0] <= now:
+            _, _, key, payload = heapq.heappop(self._delayed)
+            self.handle(key, payload)
+
     def _has_plan(self, peer: str, cycle: int, round_: int) -> bool:
         return any(m.cycle == cycle and m.round == round_ for m in self.history.get(peer, ()))
 
@@ -166,6 +230,8 @@ class AgentNode:
         that is stale or already over is ignored: that peer contributes no coverage."""
         plans = []
         for pid in self.cfg.peers:
+            if pid not in self.alive:
+                continue  # departed (or never came): no coverage from it
             hist = self.history.get(pid, ())
             exact = [m for m in hist if round_ is not None and m.cycle == cycle and m.round == round_]
             older = [m for m in hist if m.cycle < cycle]
@@ -185,8 +251,15 @@ class AgentNode:
         fallback = self.agent.last_result is not None and plan is not self.agent.last_result.plan
         self.own_plans[(cycle, round_)] = plan
         if self.link is not None:
-            self.link.fly(plan)
+            if self.agent.loitering and hasattr(self.link, "loiter"):
+                self.link.loiter()
+            else:
+                self.link.fly(plan)
             self._hold_over(tracks[0].pos_ne_m if tracks else None)
+        res = self.agent.last_result
+        self.log.write("replan", t_s=t0_s, cycle=cycle, round=round_, success=bool(res and res.success),
+                       status=res.status if res else "", solve_ms=round(res.solve_time_s * 1e3, 3) if res else None,
+                       fallback=fallback, loiter=self.agent.loitering, peers=len(peers))
         self._publish_plan(plan, cycle, round_, fallback)
 
     def _hold_over(self, target_ne: tuple[float, float] | None) -> None:
@@ -201,7 +274,9 @@ class AgentNode:
     def _publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
         msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
                                 fallback=fallback)
-        self.transport.publish(self.keys.plan(self.cfg.vehicle_id), encode(msg))
+        data = encode(msg)
+        self._last_plan_bytes = data
+        self.transport.publish(self.keys.plan(self.cfg.vehicle_id), data)
 
     def _have_inputs(self, t_s: float) -> bool:
         return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and len(self.tracks) >= self.cfg.planner.n_targets
@@ -219,11 +294,12 @@ class AgentNode:
                 return
         sequential = self.cfg.scheme == "sequential"
         if sequential:
-            waiting_for = [p for p in self.cfg.team[: self.cfg.position] if not self._has_plan(p, r.cycle, 0)]
+            waiting_for = [p for p in self.cfg.team[: self.cfg.position]
+                           if p in self.alive and not self._has_plan(p, r.cycle, 0)]
         elif r.round == 0:
             waiting_for = []
         else:
-            waiting_for = [p for p in self.cfg.peers if not self._has_plan(p, r.cycle, r.round - 1)]
+            waiting_for = [p for p in self.cfg.peers if p in self.alive and not self._has_plan(p, r.cycle, r.round - 1)]
         if waiting_for and waited < self.cfg.peer_wait_s:
             return
         if waiting_for:
@@ -266,6 +342,10 @@ class AgentNode:
     def run(self, max_wall_s: float | None = None) -> None:
         """Serve until the mission's final tick, `stop()`, or `max_wall_s`."""
         start = time.monotonic()
+        fetched = self.fetch_latest_plans(0.5)
+        if fetched:
+            log.info("%s: fetched %d peer plan(s) on joining", self.cfg.vehicle_id, fetched)
+        self.log.write("start", fetched_plans=fetched, team=list(self.cfg.team))
         self.publish_status("ready")
         last_status = time.monotonic()
         while not self.stop_event.is_set() and not self.finished:
@@ -273,12 +353,13 @@ class AgentNode:
                 break
             try:
                 key, payload = self.inbox.get(timeout=0.02)
-                self.handle(key, payload)
+                self._receive(key, payload)
                 while True:  # drain what else has arrived before deciding
                     key, payload = self.inbox.get_nowait()
-                    self.handle(key, payload)
+                    self._receive(key, payload)
             except queue.Empty:
                 pass
+            self._release_delayed()
             if self.link is not None:
                 st = self.link.latest_state()
                 if st is not None and (self.state is None or st.t_s > self.state.t_s):
@@ -291,6 +372,9 @@ class AgentNode:
                 self.publish_status("planning" if self.agent.stats.replans else "ready")
                 last_status = time.monotonic()
         self.publish_status("final")
+        self.log.write("final", replans=self.agent.stats.replans, failed=self.agent.stats.failed_solves,
+                       dropped=self.dropped, injected_losses=self.injected_losses)
+        self.log.close()
 
     def stop(self) -> None:
         self.stop_event.set()

@@ -25,6 +25,7 @@ class SolveStats:
     replans: int = 0
     failed_solves: int = 0
     fallbacks: int = 0
+    safe_loiters: int = 0
 
 
 class PlanningAgent:
@@ -36,6 +37,8 @@ class PlanningAgent:
         self.last_good: Plan | None = None
         self.last_result: PlanResult | None = None
         self.stats = SolveStats()
+        self.consecutive_failures = 0
+        self.loitering = False
 
     def replan(
         self,
@@ -53,14 +56,47 @@ class PlanningAgent:
         self.stats.iterations.append(res.iterations)
         if res.success:
             self.last_good = res.plan
+            self.consecutive_failures = 0
+            self.loitering = False
             return res.plan
         self.stats.failed_solves += 1
+        self.consecutive_failures += 1
         if self.last_good is not None and self.last_good.end_s >= t0_s + self.replan_s:
             self.stats.fallbacks += 1
             log.warning("%s t=%.1fs solve failed (%s); flying last good plan from t=%.1fs",
                         self.vehicle_id, t0_s, res.status, self.last_good.start_s)
             return self.last_good
+        if self.consecutive_failures >= SAFE_LOITER_AFTER or not np.isfinite(res.max_defect) or res.max_defect > 1e-2:
+            self.stats.safe_loiters += 1
+            self.loitering = True
+            log.warning("%s t=%.1fs %d failed solves in a row and no good plan left: safe loiter",
+                        self.vehicle_id, t0_s, self.consecutive_failures)
+            return loiter_plan(np.nan_to_num(x0), t0_s, res.plan.t_s - res.plan.t_s[0], wind_ne, self.cfg)
         log.warning("%s t=%.1fs solve failed (%s) and no good plan covers the next %.1fs; "
                     "flying the unconverged iterate (max defect %.3g)",
                     self.vehicle_id, t0_s, res.status, self.replan_s, res.max_defect)
         return res.plan
+
+
+SAFE_LOITER_AFTER = 3  # consecutive failed solves before giving up on the optimiser
+
+
+def loiter_plan(x0: np.ndarray, t0_s: float, offsets_s: np.ndarray, wind_ne: np.ndarray, cfg: PlannerConfig,
+                bank_rad: float = 0.35) -> Plan:
+    """A steady turn at the slowest speed from the current state: flyable by any autopilot,
+    never leaves the area. (Through MAVLink the bridge also stops its roll stream, so the
+    autopilot loiters over the guided point above the target.)"""
+    from cloverleaf.models import V, rk4_step
+
+    speed = max(cfg.limits.speed_min_m_s * 1.1, min(float(x0[V]), cfg.limits.speed_max_m_s))
+    x = np.array([x0[0], x0[1], speed, x0[3]], dtype=float)
+    u = np.array([0.0, min(bank_rad, cfg.limits.bank_max_rad)])
+    states, t = [x.copy()], 0.0
+    for target in offsets_s[1:]:
+        while t < target - 1e-9:
+            dt = min(0.1, target - t)
+            x = rk4_step(x, lambda _t: u, t, dt, np.asarray(wind_ne, dtype=float))
+            t += dt
+        states.append(x.copy())
+    return Plan(t0_s + np.asarray(offsets_s), np.array(states), np.tile(u, (len(offsets_s), 1)),
+                (float(wind_ne[0]), float(wind_ne[1])), cfg.alt_m, cfg.camera)

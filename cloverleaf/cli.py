@@ -123,7 +123,15 @@ def _mesh(args: argparse.Namespace, scenario_name: str, mode: str) -> Any:
 
     return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
                        connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
-                       lease_ms=getattr(args, "lease_ms", None))
+                       lease_ms=getattr(args, "lease_ms", 1000))
+
+
+def _late(text: str) -> tuple[str, float]:
+    agent, _, when = text.partition("@")
+    try:
+        return agent, float(when or 0.0)
+    except ValueError:
+        raise ScenarioError(f"--late: expected AGENT@SECONDS, got {text!r}") from None
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -145,7 +153,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
                     consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=args.plan_timeout,
                     ready_timeout_s=args.ready_timeout, wait_for_agents=not args.no_agents,
                     link="mavlink" if (args.mavlink or ports) else "direct", mavlink_host=args.mavlink_host,
-                    mavlink_ports=ports, roll_tau_s=args.roll_tau)
+                    mavlink_ports=ports, roll_tau_s=args.roll_tau, late=tuple(_late(x) for x in args.late),
+                    event_log=args.event_log)
     return serve_sim(scenario, mesh, cfg, args.record, args.progress)
 
 
@@ -171,7 +180,9 @@ def cmd_agent(args: argparse.Namespace) -> int:
                                   speed_min_m_s=v.limits.speed_min_m_s, speed_max_m_s=v.limits.speed_max_m_s)
     cfg = AgentConfig(vehicle_id=args.id, mission=mesh.mission, team=tuple(v.id for v in scenario.vehicles),
                       planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
-                      consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait)
+                      consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait,
+                      stale_after_s=args.stale_after, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay,
+                      event_log=args.event_log)
     return serve_agent(cfg, mesh, bridge_cfg)
 
 
@@ -188,19 +199,41 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from cloverleaf.launch import LaunchConfig, LaunchError, launch
     from sim.summary import summarize
 
+    from cloverleaf.launch import Fault
+
+    faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
-                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link)
+                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
+                       faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir)
     try:
         record, failures = launch(cfg)
     except LaunchError as exc:
         print(f"cloverleaf launch: {exc}", file=sys.stderr)
         return 1
     summary = summarize(record, window=args.window)
-    summary["mesh"] = {**record.extra, "failures": failures}
+    extra = dict(record.extra)
+    summary["membership"] = membership_summary(extra.pop("membership_observed", []), record.extra.get("faults", []),
+                                               record.scenario.duration_s)
+    summary["mesh"] = {**extra, "failures": failures}
     _write_outputs(args, record, summary)
     for who, why in failures.items():
         print(f"cloverleaf launch: {who} {why}", file=sys.stderr)
     return 1 if failures else 0
+
+
+def membership_summary(observed: list[dict], faults: list[dict], mission_end_s: float = float("inf")) -> list[dict]:
+    """[{t_s, agent, event, seen_by, after_s}]: each membership change each process saw;
+    after_s is measured from the injected fault (or None when none was injected)."""
+    out = []
+    for ev in observed:
+        event = "joined" if ev["alive"] else "left"
+        fault = next((f for f in faults if f["agent"] == ev["agent"] and (f["kind"] == "join") == ev["alive"]), None)
+        if fault is None and (ev["alive"] or ev["t_s"] >= mission_end_s - 1e-6):
+            continue  # the ordinary start and end of the mission
+        after = None if fault is None else round(ev["wall_s"] - fault["wall_s"], 3)
+        out.append({"t_s": round(fault["t_s"] if fault else ev["t_s"], 2), "agent": ev["agent"], "event": event,
+                    "seen_by": ev["observer"], "after_s": after})
+    return sorted(out, key=lambda e: (e["t_s"], e["agent"], e["seen_by"]))
 
 
 def _add_mesh_args(p: argparse.ArgumentParser) -> None:
@@ -259,6 +292,18 @@ def build_parser() -> argparse.ArgumentParser:
                              "its MAVLink bridge and its vehicle's simulated autopilot")
     launch.add_argument("--quiet", action="store_true")
     launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
+    faults = launch.add_argument_group("fault injection (for testing the team's resilience)")
+    faults.add_argument("--kill", action="append", default=[], metavar="AGENT@S",
+                        help="SIGKILL the agent at mission time S (repeatable)")
+    faults.add_argument("--freeze", action="append", default=[], metavar="AGENT@S",
+                        help="SIGSTOP the agent at mission time S: alive to the OS, silent on the mesh")
+    faults.add_argument("--join", action="append", default=[], metavar="AGENT@S",
+                        help="start the agent only at mission time S (a late joiner)")
+    faults.add_argument("--plan-loss", type=float, default=0.0, metavar="P",
+                        help="every agent drops this fraction of the peer plans it receives")
+    faults.add_argument("--plan-delay", type=float, default=0.0, metavar="S",
+                        help="every agent holds each received peer plan this many wall seconds")
+    launch.add_argument("--log-dir", metavar="DIR", help="keep each process's JSONL run log here")
     launch.set_defaults(func=cmd_launch)
 
     simp = sub.add_parser("sim", help="the simulator process: truth, states, target fixes; flies the agents' plans")
@@ -279,6 +324,10 @@ def build_parser() -> argparse.ArgumentParser:
     simp.add_argument("--mavlink-ports", metavar="P1,P2,...", help="UDP port per vehicle (implies --mavlink)")
     simp.add_argument("--mavlink-host", default="127.0.0.1", help="address the MAVLink ports bind to")
     simp.add_argument("--roll-tau", type=float, default=0.5, metavar="S", help="inner-loop roll time constant")
+    simp.add_argument("--late", action="append", default=[], metavar="AGENT@S",
+                      help="an agent that joins at mission time S: not waited for at the start; in lockstep the "
+                           "clock waits for it at S")
+    simp.add_argument("--event-log", metavar="FILE", help="append one JSON record per event")
     _add_mesh_args(simp)
     simp.set_defaults(func=cmd_sim)
 
@@ -288,6 +337,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_clock_args(agent)
     agent.add_argument("--peer-wait", type=float, default=2.0, metavar="S",
                        help="lockstep: longest wall wait for a peer's plan in one round")
+    agent.add_argument("--stale-after", type=float, default=10.0, metavar="S",
+                       help="ignore a peer plan that started more than S mission seconds ago")
+    agent.add_argument("--plan-loss", type=float, default=0.0, metavar="P", help="fault injection: drop received plans")
+    agent.add_argument("--plan-delay", type=float, default=0.0, metavar="S", help="fault injection: delay received plans")
+    agent.add_argument("--event-log", metavar="FILE", help="append one JSON record per event")
     agent.add_argument("--mavlink", metavar="CONNECTION",
                        help="fly through an autopilot: a pymavlink connection string (udpout:HOST:PORT, udpin:..., "
                             "tcp:HOST:PORT, /dev/ttyUSB0,57600); the state then comes from its telemetry")

@@ -23,9 +23,28 @@ from pathlib import Path
 from typing import Any
 
 from cloverleaf.processes import PARENT_ENV
-from cloverleaf.scenario import load_scenario
+from cloverleaf.eventlog import last_record
+from cloverleaf.scenario import ScenarioError, load_scenario
 
 log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str  # "kill", "freeze" or "join"
+    agent: str
+    t_s: float
+
+    @staticmethod
+    def parse(kind: str, text: str) -> "Fault":
+        agent, sep, when = text.partition("@")
+        try:
+            t = float(when)
+        except ValueError:
+            t = -1.0
+        if not sep or not agent or t < 0:
+            raise ScenarioError(f"--{kind}: expected AGENT@SECONDS, got {text!r}")
+        return Fault(kind, agent, t)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,6 +58,10 @@ class LaunchConfig:
     quiet: bool = False
     grace_s: float = 5.0
     link: str = "direct"
+    faults: tuple[Fault, ...] = ()
+    plan_loss: float = 0.0
+    plan_delay_s: float = 0.0
+    log_dir: str | None = None
 
 
 class LaunchError(RuntimeError):
@@ -79,14 +102,23 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     scheme = scenario.planner.scheme
     if scheme == "central":
         raise LaunchError("the central scheme is the one-process baseline: use `cloverleaf run --scheme central`")
+    ids = [v.id for v in scenario.vehicles]
+    for f in cfg.faults:
+        if f.agent not in ids:
+            raise ScenarioError(f"--{f.kind} {f.agent}@{f.t_s:g}: no vehicle {f.agent!r} in {scenario.name} ({ids})")
+    late = {f.agent: f.t_s for f in cfg.faults if f.kind == "join"}
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     mission = f"{scenario.name}-{os.getpid()}"
     workdir = Path(tempfile.mkdtemp(prefix="cloverleaf-launch-"))
+    logs = Path(cfg.log_dir) if cfg.log_dir else workdir
+    logs.mkdir(parents=True, exist_ok=True)
     record_file = Path(record_path) if record_path else workdir / "record.json"
     base = [sys.executable, "-m", "cloverleaf.cli", "--log-level", cfg.log_level]
     common = ["--mission", mission, "--clock", cfg.clock, "--scheme", scheme]
     sim_cmd = base + ["sim", cfg.scenario, *common, "--listen", endpoint, "--speed", str(cfg.speed),
-                      "--record", str(record_file), "--progress"]
+                      "--record", str(record_file), "--progress", "--event-log", str(logs / "sim.jsonl")]
+    for a, t in sorted(late.items()):
+        sim_cmd += ["--late", f"{a}@{t:g}"]
     udp_ports = [free_port(socket.SOCK_DGRAM) for _ in scenario.vehicles] if cfg.link == "mavlink" else []
     if udp_ports:
         sim_cmd += ["--mavlink-ports", ",".join(map(str, udp_ports))]
@@ -114,13 +146,30 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
                 raise LaunchError(f"simulator exited with code {sim.returncode} before it was ready")
             if time.monotonic() > deadline:
                 raise LaunchError("simulator did not become ready within 60 s")
+        agent_cmds = {}
         for i, v in enumerate(scenario.vehicles):
-            cmd = base + ["agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint]
+            cmd = base + ["agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint,
+                          "--event-log", str(logs / f"{v.id}.jsonl")]
             if udp_ports:
                 cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}"]
-            p = subprocess.Popen(cmd, env=env)
+            if cfg.plan_loss:
+                cmd += ["--plan-loss", str(cfg.plan_loss)]
+            if cfg.plan_delay_s:
+                cmd += ["--plan-delay", str(cfg.plan_delay_s)]
+            agent_cmds[v.id] = cmd
+        by_agent: dict[str, subprocess.Popen] = {}
+
+        def start_agent(vid: str) -> None:
+            p = subprocess.Popen(agent_cmds[vid], env=env)
             procs.append(p)
-            names[p.pid] = v.id
+            names[p.pid] = vid
+            by_agent[vid] = p
+
+        for vid in ids:
+            if vid not in late:
+                start_agent(vid)
+        pending = sorted(cfg.faults, key=lambda f: f.t_s)
+        applied: list[dict[str, Any]] = []
         from tqdm import tqdm
 
         bar = tqdm(total=scenario.duration_s, unit="sim s", disable=cfg.quiet, file=sys.stderr,
@@ -130,7 +179,17 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         assert sim.stdout is not None
         for line in sim.stdout:
             if line.startswith("progress "):
-                bar.update(min(float(line.split()[1]), bar.total) - bar.n)
+                t_now = float(line.split()[1])
+                bar.update(min(t_now, bar.total) - bar.n)
+                while pending and pending[0].t_s <= t_now + 1e-9:
+                    f = pending.pop(0)
+                    if f.kind == "join":
+                        start_agent(f.agent)
+                    elif f.agent in by_agent and by_agent[f.agent].poll() is None:
+                        by_agent[f.agent].send_signal(signal.SIGKILL if f.kind == "kill" else signal.SIGSTOP)
+                    applied.append({"kind": f.kind, "agent": f.agent, "t_s": f.t_s, "at_mission_s": t_now,
+                                    "wall_s": time.time()})
+                    log.warning("fault: %s %s at t=%.1f s", f.kind, f.agent, t_now)
             if time.monotonic() - wall0 > limit:
                 failures["launcher"] = f"mission exceeded its wall-time limit of {limit:.0f} s"
                 break
@@ -140,14 +199,30 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     finally:
         if bar is not None:
             bar.close()
+        for p in procs:  # a frozen agent must be thawed to hear its SIGTERM
+            if p.poll() is None:
+                try:
+                    p.send_signal(signal.SIGCONT)
+                except ProcessLookupError:
+                    pass
         _stop_all(procs, cfg.grace_s)
         for s, h in old.items():
             signal.signal(s, h)
+    injected = {(f["agent"]) for f in locals().get("applied", []) if f["kind"] in ("kill", "freeze")}
     for p in procs:
-        if p.returncode not in (0, -signal.SIGTERM, 130, None):
-            failures[names[p.pid]] = f"exited with code {p.returncode}"
+        name = names[p.pid]
+        if p.returncode in (0, -signal.SIGTERM, 130, None) or name in injected:
+            continue
+        how = (f"killed by signal {signal.Signals(-p.returncode).name}" if p.returncode < 0
+               else f"exited with code {p.returncode}")
+        last = last_record(logs / f"{name}.jsonl")
+        failures[name] = how + (f"; its last logged event: {last.get('event')} at wall {last.get('wall_s')}"
+                                if last else "")
     if interrupted.is_set() and not record_file.exists():
         raise LaunchError("interrupted before the simulator wrote its record")
     if not record_file.exists():
         raise LaunchError(f"no run record: {failures or 'simulator wrote nothing'}")
-    return load_record(record_file, scenario), failures
+    record = load_record(record_file, scenario)
+    record.extra["faults"] = locals().get("applied", [])
+    record.extra["logs"] = str(logs)
+    return record, failures

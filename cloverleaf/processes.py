@@ -32,7 +32,7 @@ class MeshOptions:
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     zenoh_config: str | None = None
-    lease_ms: int | None = None
+    lease_ms: int | None = 1000  # a silent peer is gone after this: membership reacts within ~1 s
 
     def settings(self):  # -> ZenohSettings (imported lazily: only protocol.zenoh_transport imports zenoh)
         from protocol.zenoh_transport import ZenohSettings

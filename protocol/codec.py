@@ -146,7 +146,20 @@ SCHEMA: dict[str, dict[str, Check]] = {
         "iterations": lambda n, v: _array(n, v, (None,)), "note": _text,
     },
 }
+def _events(name: str, v: Any) -> tuple[tuple[str, bool, float, float], ...]:
+    if not isinstance(v, list) or len(v) > 1000:
+        raise ProtocolError(f"field {name!r} must be a list of at most 1000 events")
+    out = []
+    for e in v:
+        if not isinstance(e, list) or len(e) != 4:
+            raise ProtocolError(f"field {name!r}: each event is [agent, alive, t_s, wall_s]")
+        out.append((_ident(name, e[0]), _bool(name, e[1]), _float(name, e[2]), _float(name, e[3])))
+    return tuple(out)
+
+
 HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
+# Fields added after version 1 was first published: absent in old messages, so optional.
+OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events}}
 
 
 def _semantic(name: str, values: dict[str, Any]) -> None:
@@ -185,12 +198,14 @@ def decode(data: bytes) -> Message:
     if not isinstance(name, str) or name not in SCHEMA:
         raise ProtocolError(f"unknown message type {name!r}")
     spec = {**HEADER, **SCHEMA[name]}
+    optional = OPTIONAL.get(name, {})
     keys = set(raw) - {"v", "type"}
-    missing, extra = set(spec) - keys, keys - set(spec)
+    missing, extra = set(spec) - keys, keys - set(spec) - set(optional)
     if missing:
         raise ProtocolError(f"{name} message is missing field(s) {sorted(missing)}")
     if extra:
         raise ProtocolError(f"{name} message has unknown field(s) {sorted(map(str, extra))}")
     values = {k: check(k, raw[k]) for k, check in spec.items()}
+    values.update({k: check(k, raw[k]) for k, check in optional.items() if k in raw})
     _semantic(name, values)
     return TYPES[name](**values)

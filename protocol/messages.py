@@ -105,6 +105,8 @@ class StatusMsg:
     solve_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     iterations: np.ndarray = field(default_factory=lambda: np.zeros(0))
     note: str = ""
+    # membership changes this agent saw: (agent, alive, mission t_s, unix wall time)
+    events: tuple[tuple[str, bool, float, float], ...] = ()
 
 
 Message = PlanMsg | StateMsg | TargetMsg | TickMsg | StatusMsg

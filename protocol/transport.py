@@ -17,6 +17,15 @@ class Transport(Protocol):
 
     def subscribe(self, key_expr: str, callback: Callback) -> None: ...
 
+    def declare_token(self, key: str) -> None: ...
+
+    def watch_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None: ...
+
+    def serve(self, key: str, reply: Callable[[], bytes | None]) -> None:
+        """Answer queries on `key` with reply() (None: no answer)."""
+
+    def query(self, key_expr: str, timeout_s: float) -> list[tuple[str, bytes]]: ...
+
     def close(self) -> None: ...
 
 
@@ -42,6 +51,15 @@ class MemoryBus:
     def __init__(self) -> None:
         self._subs: list[tuple[str, Callback]] = []
         self._lock = threading.Lock()
+        self.tokens: set[str] = set()
+        self.watchers: list[tuple[str, LivelinessCallback]] = []
+        self.queryables: dict[str, Callable[[], bytes | None]] = {}
+
+    def token(self, key: str, alive: bool) -> None:
+        (self.tokens.add if alive else self.tokens.discard)(key)
+        for expr, cb in list(self.watchers):
+            if key_matches(expr, key):
+                cb(key, alive)
 
     def deliver(self, key: str, payload: bytes) -> None:
         with self._lock:
@@ -67,5 +85,29 @@ class MemoryTransport:
     def subscribe(self, key_expr: str, callback: Callback) -> None:
         self.bus.add(key_expr, lambda k, p: None if self.closed else callback(k, p))
 
+    def declare_token(self, key: str) -> None:
+        self._tokens = getattr(self, "_tokens", []) + [key]
+        self.bus.token(key, True)
+
+    def watch_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None:
+        self.bus.watchers.append((key_expr, callback))
+        for key in sorted(self.bus.tokens):
+            if key_matches(key_expr, key):
+                callback(key, True)
+
+    def serve(self, key: str, reply: Callable[[], bytes | None]) -> None:
+        self.bus.queryables[key] = reply
+
+    def query(self, key_expr: str, timeout_s: float) -> list[tuple[str, bytes]]:
+        out = []
+        for key, reply in list(self.bus.queryables.items()):
+            if key_matches(key_expr, key):
+                data = reply()
+                if data is not None:
+                    out.append((key, data))
+        return out
+
     def close(self) -> None:
         self.closed = True
+        for key in getattr(self, "_tokens", []):
+            self.bus.token(key, False)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import zenoh
 
-from protocol.transport import Callback, LivelinessCallback
+from protocol.transport import Callback, LivelinessCallback  # noqa: F401
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +97,21 @@ class ZenohTransport:
             callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
 
         self._subs.append(self._session.liveliness().declare_subscriber(key_expr, handler, history=True))
+
+    def serve(self, key: str, reply) -> None:
+        def handler(query: zenoh.Query) -> None:
+            data = reply()
+            if data is not None:
+                query.reply(key, data)
+
+        self._subs.append(self._session.declare_queryable(key, handler))
+
+    def query(self, key_expr: str, timeout_s: float) -> list[tuple[str, bytes]]:
+        out = []
+        for rep in self._session.get(key_expr, timeout=timeout_s):
+            if rep.ok is not None:
+                out.append((str(rep.ok.key_expr), rep.ok.payload.to_bytes()))
+        return out
 
     def close(self) -> None:
         if self._closed:

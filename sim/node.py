@@ -51,6 +51,8 @@ class SimConfig:
     mavlink_ports: tuple[int, ...] = ()  # one per vehicle; empty: any free port
     roll_tau_s: float = 0.5
     mavlink_wait_s: float = 1.0  # lockstep: longest wall wait for a bridge's command each step
+    late: tuple[tuple[str, float], ...] = ()  # (agent, mission s): joins then; lockstep waits for it there
+    event_log: str | None = None
 
 
 @dataclass
@@ -95,6 +97,13 @@ class SimNode:
                     for i, ((vid, ep), port) in enumerate(zip(self.endpoints.items(), cfg.mavlink_ports))
                 }
         self._last_beat = 0.0
+        self.alive: set[str] = set()
+        self.ready: set[str] = set()  # alive agents that have reported since they (re)appeared
+        self.membership: list[dict] = []
+        from cloverleaf.eventlog import EventLog
+
+        self.log = EventLog(cfg.event_log, "sim")
+        transport.watch_liveliness(self.keys.alive(), self._on_liveliness)
         transport.subscribe(self.keys.plan(), self._enqueue)
         transport.subscribe(self.keys.status(), self._enqueue)
 
@@ -104,12 +113,36 @@ class SimNode:
         except queue.Full:
             self.counters.dropped_messages += 1
 
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        try:
+            self.inbox.put_nowait(("__alive__" + key, b"1" if alive else b"0", time.monotonic()))
+        except queue.Full:
+            self.counters.dropped_messages += 1
+
+    def _membership(self, agent: str, alive: bool) -> None:
+        if agent not in self.team or alive == (agent in self.alive):
+            return
+        (self.alive.add if alive else self.alive.discard)(agent)
+        if not alive:
+            self.ready.discard(agent)
+        ev = {"observer": "sim", "agent": agent, "alive": alive, "t_s": self.world.t_s, "wall_s": time.time()}
+        self.membership.append(ev)
+        self.log.write("membership", agent=agent, alive=alive, t_s=self.world.t_s)
+        log.warning("t=%.1f s: %s %s the team", self.world.t_s, agent, "joined" if alive else "left")
+
+    def expected(self) -> list[str]:
+        """The agents whose plans a lockstep cycle waits for: alive and reporting."""
+        return [v for v in self.team if v in self.alive and v in self.ready]
+
     def _next_seq(self) -> int:
         self.seq += 1
         return self.seq
 
     # -- inbound --------------------------------------------------------------------
     def _handle(self, key: str, payload: bytes) -> None:
+        if key.startswith("__alive__"):
+            self._membership(self.keys.last_segment(key[len("__alive__"):]), payload == b"1")
+            return
         try:
             msg = decode(payload)
         except ProtocolError as exc:
@@ -126,6 +159,8 @@ class SimNode:
                     self._adopt(msg.sender, plan, msg)
         elif isinstance(msg, StatusMsg) and msg.sender in self.team and self.keys.last_segment(key) == msg.sender:
             self.status[msg.sender] = msg
+            if msg.sender in self.alive and msg.state != "final":
+                self.ready.add(msg.sender)
 
     def _adopt(self, vid: str, plan: Plan, msg: PlanMsg | None = None) -> None:
         self.plans[vid] = plan
@@ -175,13 +210,14 @@ class SimNode:
         """Wait until every agent reports ready; returns the ones that never did."""
         if not self.cfg.wait_for_agents:
             return []
+        late = {a for a, _ in self.cfg.late}
         deadline = time.monotonic() + self.cfg.ready_timeout_s
         while time.monotonic() < deadline and not self.stop_event.is_set():
             self._drain(0.05)
-            missing = [v for v in self.team if v not in self.status]
+            missing = [v for v in self.team if v not in late and v not in self.ready]
             if not missing:
                 return []
-        missing = [v for v in self.team if v not in self.status]
+        missing = [v for v in self.team if v not in late and v not in self.ready]
         if missing:
             log.warning("starting without agents %s: no status within %.0f s", missing, self.cfg.ready_timeout_s)
         return missing
@@ -225,23 +261,26 @@ class SimNode:
         n_steps = int(round(s.duration_s / s.step_s))
         final_round = 0 if self.cfg.scheme == "sequential" else self.cfg.consensus_rounds - 1
         step, cycle = 0, 0
+        joins = sorted(self.cfg.late, key=lambda j: j[1])
         while step < n_steps and not self.stop_event.is_set():
+            while joins and joins[0][1] <= self.world.t_s + 1e-9:
+                self._await_joiner(joins.pop(0)[0])
             self.publish_world()
             self.publish_tick(cycle)
             deadline = time.monotonic() + (self.cfg.plan_timeout_s if self.cfg.wait_for_agents else 0.0)
             while time.monotonic() < deadline and not self.stop_event.is_set():
-                if all((v, cycle, final_round) in self.cycle_plans for v in self.team):
+                if all((v, cycle, final_round) in self.cycle_plans for v in self.expected()):
                     break
                 self._drain(0.01)
-            wait_plans = self.cfg.wait_for_agents
-            for vid in self.team if wait_plans else ():
+            for vid in self.team if self.cfg.wait_for_agents else ():
                 plan = self.cycle_plans.get((vid, cycle, final_round))
-                if plan is None:
+                if plan is not None:
+                    self._adopt(vid, plan)
+                elif vid in self.expected():
                     self.counters.missing_plans += 1
+                    self.log.write("missing_plan", agent=vid, cycle=cycle)
                     log.warning("cycle %d: no plan from %s within %.1f s; it keeps its last plan",
                                 cycle, vid, self.cfg.plan_timeout_s)
-                else:
-                    self._adopt(vid, plan)
             for k in [k for k in self.cycle_plans if k[1] < cycle]:
                 del self.cycle_plans[k]
             controls = self._controls() if not self.endpoints else None
@@ -255,6 +294,16 @@ class SimNode:
             cycle += 1
             if progress:
                 progress(self.world.t_s)
+
+    def _await_joiner(self, agent: str) -> None:
+        """Lockstep: mission time stands still until a late joiner is up (its process
+        starts now), as it stands still for plans."""
+        log.info("t=%.1f s: waiting for %s to join", self.world.t_s, agent)
+        deadline = time.monotonic() + self.cfg.ready_timeout_s
+        while agent not in self.ready and time.monotonic() < deadline and not self.stop_event.is_set():
+            self._drain(0.05)
+        if agent not in self.ready:
+            log.warning("%s did not join within %.0f s; going on without it", agent, self.cfg.ready_timeout_s)
 
     def _run_realtime(self, rec: Recorder, progress: Callable[[float], None] | None) -> None:
         s = self.scenario
@@ -297,7 +346,7 @@ class SimNode:
         deadline = time.monotonic() + self.cfg.final_status_timeout_s
         while time.monotonic() < deadline:
             self._drain(0.02)
-            if all(self.status.get(v) is not None and self.status[v].state == "final" for v in self.team):
+            if all(self.status.get(v) is not None and self.status[v].state == "final" for v in self.expected()):
                 break
         stats = {}
         for vid in self.team:
@@ -314,6 +363,12 @@ class SimNode:
             ep.close()
         if self.endpoints:
             record.extra["mavlink"] = {vid: vars(ep.counters) for vid, ep in self.endpoints.items()}
+        observed = list(self.membership)
+        for vid, st in self.status.items():
+            observed += [{"observer": vid, "agent": a, "alive": al, "t_s": t, "wall_s": w} for a, al, t, w in st.events]
+        record.extra["membership_observed"] = observed
+        self.log.write("final", missing_plans=self.counters.missing_plans)
+        self.log.close()
         record.extra.update({
             "clock": self.cfg.clock, "speed": self.cfg.speed, "startup_s": start - wall0,
             "sim_dropped_messages": self.counters.dropped_messages, "missing_plans": self.counters.missing_plans,

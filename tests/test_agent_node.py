@@ -2,6 +2,7 @@
 exercised by test_mesh_processes.py)."""
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -47,6 +48,7 @@ def test_sequential_agent_waits_for_its_predecessor_but_not_forever(case4):
     keys = Keys("m")
     seen = []
     MemoryTransport(bus).subscribe(keys.plan(), lambda k, p: seen.append(decode(p)))
+    MemoryTransport(bus).declare_token(keys.alive("uav1"))  # the predecessor is up, but silent
     agent = make_agent(case4, "uav2", bus, peer_wait_s=0.3)
     thread = threading.Thread(target=agent.run, kwargs={"max_wall_s": 5.0})
     thread.start()
@@ -90,3 +92,81 @@ def test_in_memory_mesh_matches_one_process_loop(case4, scheme):
     assert mesh["replans"] == ref["replans"]
     assert mesh["coverage"] == pytest.approx(ref["coverage"], abs=0.01)
     np.testing.assert_allclose(rec.tracks["uav1"].states[:, -1], ref_rec.tracks["uav1"].states[:, -1], atol=1.0)
+
+
+def test_a_departed_predecessor_is_not_waited_for(case4):
+    bus = MemoryBus()
+    keys = Keys("m")
+    seen = []
+    MemoryTransport(bus).subscribe(keys.plan(), lambda k, p: seen.append(decode(p)))
+    uav1 = MemoryTransport(bus)
+    uav1.declare_token(keys.alive("uav1"))
+    agent = make_agent(case4, "uav2", bus, peer_wait_s=30.0)
+    uav1.close()  # its liveliness token goes: it left the team
+    thread = threading.Thread(target=agent.run, kwargs={"max_wall_s": 5.0})
+    thread.start()
+    sim = MemoryTransport(bus)
+    x = case4.vehicles[1].initial_state()
+    sim.publish(keys.state("uav2"), encode(StateMsg(sender="sim", seq=1, t_s=0.0, vehicle="uav2", state=x,
+                                                    bank_rad=0.0, wind_ne_m_s=(0.0, 0.0))))
+    sim.publish(keys.target("tgt1"), encode(TargetMsg(sender="sim", seq=2, t_s=0.0, target="tgt1",
+                                                      pos_ne_m=(0.0, 0.0), vel_ne_m_s=(0.0, 0.0))))
+    sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=3, t_s=0.0, cycle=0)))
+    deadline = time.monotonic() + 3.0
+    while not seen and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert seen and seen[0].sender == "uav2"  # well before the 30 s peer wait
+    assert ("uav1", False) in [(a, alive) for a, alive, _, _ in agent.events]
+    sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=4, t_s=2.0, cycle=0, final=True)))
+    thread.join(timeout=3.0)
+
+
+def test_late_joiner_fetches_the_latest_plans(case4):
+    bus = MemoryBus()
+    keys = Keys("m")
+    plan = PlanMsg.from_plan(samples()["plan"].to_plan(), sender="uav1", seq=5, cycle=3, round=0)
+    MemoryTransport(bus).serve(keys.plan("uav1"), lambda: encode(plan))
+    agent = make_agent(case4, "uav2", bus)
+    assert agent.fetch_latest_plans(0.1) == 1
+    assert agent.history["uav1"][-1].cycle == 3
+
+
+def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
+    """Random bytes and mutations of valid messages through the agent's own subscription
+    path: nothing raises, and every message is either accepted or counted as dropped."""
+    import random
+
+    from protocol.codec import ProtocolError
+
+    bus = MemoryBus()
+    agent = make_agent(case4, "uav2", bus, queue_size=200_000)
+    keys = Keys("m")
+    valid = [encode(m) for m in samples().values()]
+    rng = random.Random(11)
+    topics = [keys.plan("uav1"), keys.state("uav2"), keys.target("tgt1"), keys.tick()]
+    fuzzer = MemoryTransport(bus)
+    n, decodable = 100_000, 0
+    for i in range(n):
+        base = bytearray(rng.choice(valid))
+        kind = i % 4
+        if kind == 0:
+            data = bytes(rng.getrandbits(8) for _ in range(rng.randrange(1, 64)))
+        elif kind == 1:
+            data = bytes(base[: rng.randrange(len(base))])
+        else:
+            for _ in range(1 + kind):
+                base[rng.randrange(len(base))] = rng.getrandbits(8)
+            data = bytes(base)
+        try:
+            decode(data)
+            decodable += 1
+        except ProtocolError:
+            pass
+        fuzzer.publish(rng.choice(topics), data)
+    handled = 0
+    while not agent.inbox.empty():
+        key, payload = agent.inbox.get_nowait()
+        agent.handle(key, payload)
+        handled += not key.startswith("__alive__")
+    assert handled == n
+    assert agent.dropped >= n - decodable  # every undecodable message was counted

@@ -172,3 +172,55 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
     dropped = data["extra"]["agent_dropped_messages"]["uav1"] + data["extra"]["sim_dropped_messages"]
     assert dropped > 0
     assert wait_gone() == []
+
+
+# ------------------------------------------------------------------- faults (issue 5)
+@pytest.mark.parametrize("fault", ["kill", "freeze"])
+def test_survivors_drop_a_dead_or_frozen_agent_and_keep_covering(scenario_dir, tmp_path, fault):
+    out = run_launch(scenario_dir / "three_uav.toml", tmp_path, f"--{fault}", "uav3@40", "--window", "50:100")
+    left = [m for m in out["membership"] if m["agent"] == "uav3" and m["event"] == "left"]
+    assert {m["seen_by"] for m in left} >= {"sim", "uav1", "uav2"}
+    assert all(m["after_s"] is not None and m["after_s"] <= 2.0 for m in left)
+    assert out["window"]["coverage"] >= 0.93
+    assert out["mesh"]["failures"] == {}  # an injected fault is not a failure
+
+
+def test_late_joiner_joins_the_stagger(scenario_dir, tmp_path):
+    out = run_launch(scenario_dir / "case4.toml", tmp_path, "--join", "uav2@30", "--window", "50:100")
+    joined = [m for m in out["membership"] if m["agent"] == "uav2" and m["event"] == "joined"]
+    assert {m["seen_by"] for m in joined} >= {"sim", "uav1"}
+    assert out["per_vehicle"]["uav2"]["replans"] >= 30
+    assert out["window"]["coverage"] >= 0.93
+
+
+def test_lossy_delayed_plans(scenario_dir, tmp_path):
+    out = run_launch(scenario_dir / "case4.toml", tmp_path, "--plan-loss", "0.2", "--plan-delay", "0.2")
+    assert out["coverage"] >= 0.93 and out["overlap"] <= 0.05
+
+
+def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
+    """An agent that dies on its own (here: a scenario it cannot find its id in is not
+    possible, so kill it from outside the launcher) is reported with its last log record."""
+    js = tmp_path / "out.json"
+    proc = subprocess.Popen([*CLI, "launch", str(scenario_dir / "case2.toml"), "--quiet", "--json", str(js),
+                             "--clock", "realtime", "--speed", "5", "--log-dir", str(tmp_path / "logs")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        agent_pid = None
+        while agent_pid is None and time.monotonic() < deadline:
+            out = subprocess.run(["pgrep", "-f", "cloverleaf.cli.*agent --id uav1"], capture_output=True, text=True)
+            pids = [int(p) for p in out.stdout.split()]
+            agent_pid = pids[0] if pids else None
+            time.sleep(0.2)
+        time.sleep(3.0)
+        os.kill(agent_pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert "uav1 killed by signal SIGKILL" in err and "last logged event" in err
+    data = json.loads(js.read_text())
+    assert "uav1" in data["mesh"]["failures"]
+    assert wait_gone() == []
