@@ -118,12 +118,28 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _mesh(args: argparse.Namespace, scenario_name: str, mode: str) -> Any:
+def _mesh(args: argparse.Namespace, scenario_name: str, mode: str, name: str = "sim") -> Any:
     from cloverleaf.processes import MeshOptions
 
+    tls = getattr(args, "tls", None)
+    if tls and mode == "peer" and not args.mode:
+        mode = "client"  # with TLS, agents talk only through the router, which enforces the access rules
     return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
                        connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
-                       lease_ms=getattr(args, "lease_ms", 1000))
+                       lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name)
+
+
+def _default_endpoint(args: argparse.Namespace) -> str:
+    return ("tls" if getattr(args, "tls", None) else "tcp") + "/127.0.0.1:7447"
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    from cloverleaf.certs import make_mission_certs
+
+    agents = [a for a in args.agents.split(",") if a]
+    out = make_mission_certs(args.dir, ["sim", "router", *agents], tuple(args.hosts.split(",")))
+    print(f"wrote a test CA and certificates for sim, router, {', '.join(agents)} to {out}")
+    return 0
 
 
 def _late(text: str) -> tuple[str, float]:
@@ -141,9 +157,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.scheme:
         scenario = scenario.with_scheme(args.scheme)
-    mesh = _mesh(args, scenario.name, "router")
+    mesh = _mesh(args, scenario.name, "router", "sim")
     if not mesh.listen and not mesh.zenoh_config:
-        mesh = type(mesh)(**{**mesh.__dict__, "listen": ("tcp/127.0.0.1:7447",)})
+        mesh = type(mesh)(**{**mesh.__dict__, "listen": (_default_endpoint(args),)})
     ports = tuple(int(p) for p in args.mavlink_ports.split(",")) if args.mavlink_ports else ()
     if ports and len(ports) != len(scenario.vehicles):
         raise ScenarioError(f"--mavlink-ports: {len(ports)} ports for {len(scenario.vehicles)} vehicles")
@@ -166,9 +182,9 @@ def cmd_agent(args: argparse.Namespace) -> int:
     if args.scheme:
         scenario = scenario.with_scheme(args.scheme)
     scenario.vehicle(args.id)  # a clear error for an unknown id
-    mesh = _mesh(args, scenario.name, "peer")
+    mesh = _mesh(args, scenario.name, "peer", args.id)
     if not mesh.connect and not mesh.zenoh_config:
-        mesh = type(mesh)(**{**mesh.__dict__, "connect": ("tcp/127.0.0.1:7447",)})
+        mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
     ps = scenario.planner
     bridge_cfg = None
     if args.mavlink:
@@ -189,9 +205,9 @@ def cmd_agent(args: argparse.Namespace) -> int:
 def cmd_router(args: argparse.Namespace) -> int:
     from cloverleaf.processes import MeshOptions, serve_router
 
-    listen = tuple(args.listen) or (() if args.zenoh_config else ("tcp/127.0.0.1:7447",))
+    listen = tuple(args.listen) or (() if args.zenoh_config else (_default_endpoint(args),))
     mesh = MeshOptions(mission="router", mode="router", connect=tuple(args.connect), listen=listen,
-                       zenoh_config=args.zenoh_config)
+                       zenoh_config=args.zenoh_config, tls_dir=args.tls, tls_name="router")
     return serve_router(mesh)
 
 
@@ -204,7 +220,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
-                       faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir)
+                       faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir,
+                       tls_dir=args.tls)
     try:
         record, failures = launch(cfg)
     except LaunchError as exc:
@@ -245,6 +262,8 @@ def _add_mesh_args(p: argparse.ArgumentParser) -> None:
                    help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
     g.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 configuration; the options above override it")
     g.add_argument("--mode", choices=["peer", "client", "router"], help="Zenoh mode (default depends on the process)")
+    g.add_argument("--tls", metavar="DIR", help="mutual TLS with the certificates in DIR (cloverleaf certs); "
+                                                "endpoints become tls/...; a router enforces per-agent access rules")
 
 
 def _add_clock_args(p: argparse.ArgumentParser) -> None:
@@ -304,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_argument("--plan-delay", type=float, default=0.0, metavar="S",
                         help="every agent holds each received peer plan this many wall seconds")
     launch.add_argument("--log-dir", metavar="DIR", help="keep each process's JSONL run log here")
+    launch.add_argument("--tls", metavar="DIR", help="run the mission over mutual TLS with access control; "
+                                                     "certificates are made in DIR if it has none")
     launch.set_defaults(func=cmd_launch)
 
     simp = sub.add_parser("sim", help="the simulator process: truth, states, target fixes; flies the agents' plans")
@@ -352,7 +373,14 @@ def build_parser() -> argparse.ArgumentParser:
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
     router.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
     router.add_argument("--zenoh-config", metavar="FILE")
+    router.add_argument("--tls", metavar="DIR", help="mutual TLS and per-agent access rules (cloverleaf certs)")
     router.set_defaults(func=cmd_router)
+
+    certs = sub.add_parser("certs", help="make a test CA and one certificate per process, for --tls")
+    certs.add_argument("dir")
+    certs.add_argument("--agents", required=True, help="comma-separated vehicle ids, e.g. uav1,uav2")
+    certs.add_argument("--hosts", default="localhost,127.0.0.1", help="names/addresses the certificates are valid for")
+    certs.set_defaults(func=cmd_certs)
     return parser
 
 

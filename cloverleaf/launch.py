@@ -62,6 +62,7 @@ class LaunchConfig:
     plan_loss: float = 0.0
     plan_delay_s: float = 0.0
     log_dir: str | None = None
+    tls_dir: str | None = None
 
 
 class LaunchError(RuntimeError):
@@ -107,7 +108,11 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         if f.agent not in ids:
             raise ScenarioError(f"--{f.kind} {f.agent}@{f.t_s:g}: no vehicle {f.agent!r} in {scenario.name} ({ids})")
     late = {f.agent: f.t_s for f in cfg.faults if f.kind == "join"}
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"{'tls' if cfg.tls_dir else 'tcp'}/127.0.0.1:{free_port()}"
+    if cfg.tls_dir and not (Path(cfg.tls_dir) / "names.json").exists():
+        from cloverleaf.certs import make_mission_certs
+
+        make_mission_certs(cfg.tls_dir, ["sim", "router", *ids])
     mission = f"{scenario.name}-{os.getpid()}"
     workdir = Path(tempfile.mkdtemp(prefix="cloverleaf-launch-"))
     logs = Path(cfg.log_dir) if cfg.log_dir else workdir
@@ -115,6 +120,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     record_file = Path(record_path) if record_path else workdir / "record.json"
     base = [sys.executable, "-m", "cloverleaf.cli", "--log-level", cfg.log_level]
     common = ["--mission", mission, "--clock", cfg.clock, "--scheme", scheme]
+    if cfg.tls_dir:
+        common += ["--tls", str(cfg.tls_dir)]
     sim_cmd = base + ["sim", cfg.scenario, *common, "--listen", endpoint, "--speed", str(cfg.speed),
                       "--record", str(record_file), "--progress", "--event-log", str(logs / "sim.jsonl")]
     for a, t in sorted(late.items()):

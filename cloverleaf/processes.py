@@ -33,12 +33,22 @@ class MeshOptions:
     listen: tuple[str, ...] = ()
     zenoh_config: str | None = None
     lease_ms: int | None = 1000  # a silent peer is gone after this: membership reacts within ~1 s
+    tls_dir: str | None = None  # certificates from `cloverleaf certs`
+    tls_name: str | None = None  # this process's certificate (its common name)
 
     def settings(self):  # -> ZenohSettings (imported lazily: only protocol.zenoh_transport imports zenoh)
-        from protocol.zenoh_transport import ZenohSettings
+        from protocol.zenoh_transport import ZenohSettings, mission_acl
 
+        acl = None
+        if self.tls_dir and self.mode == "router":
+            import json
+            from pathlib import Path
+
+            names = json.loads((Path(self.tls_dir) / "names.json").read_text())
+            acl = mission_acl([n for n in names if n not in ("sim", "router")])
         return ZenohSettings(mode=self.mode, connect=self.connect, listen=self.listen,
-                             config_file=self.zenoh_config, lease_ms=self.lease_ms)
+                             config_file=self.zenoh_config, lease_ms=self.lease_ms, tls_dir=self.tls_dir,
+                             tls_name=self.tls_name, acl=acl)
 
 
 def on_shutdown(stop: Callable[[], None]) -> None:

@@ -29,6 +29,9 @@ class ZenohSettings:
     config_file: str | None = None
     multicast_scouting: bool = False
     lease_ms: int | None = None
+    tls_dir: str | None = None  # from `cloverleaf certs`: ca.pem, NAME.pem, NAME-key.pem
+    tls_name: str | None = None  # whose certificate this process presents
+    acl: dict | None = None  # a Zenoh access_control block (routers)
     extra: dict[str, str] = field(default_factory=dict)  # json5 path -> json5 value
 
 
@@ -53,9 +56,51 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
     if s.lease_ms is not None:
         cfg.insert_json5("transport/link/tx/lease", str(int(s.lease_ms)))
         cfg.insert_json5("transport/link/tx/keep_alive", "4")
+    if s.tls_dir:
+        d = Path(s.tls_dir)
+        name = s.tls_name or ""
+        for f in (d / "ca.pem", d / f"{name}.pem", d / f"{name}-key.pem"):
+            if not f.exists():
+                raise FileNotFoundError(f"TLS: {f} is missing (make it with `cloverleaf certs`)")
+        tls = {
+            "root_ca_certificate": str(d / "ca.pem"),
+            "enable_mtls": True,
+            "listen_private_key": str(d / f"{name}-key.pem"),
+            "listen_certificate": str(d / f"{name}.pem"),
+            "connect_private_key": str(d / f"{name}-key.pem"),
+            "connect_certificate": str(d / f"{name}.pem"),
+        }
+        cfg.insert_json5("transport/link/tls", json.dumps(tls))
+    if s.acl is not None:
+        cfg.insert_json5("access_control", json.dumps(s.acl))
     for key, value in s.extra.items():
         cfg.insert_json5(key, value)
     return cfg
+
+
+def mission_acl(agents: list[str], sim: str = "sim") -> dict:
+    """Access control for a router: everyone may subscribe, query and hold liveliness
+    tokens on cloverleaf keys, but each agent may put only on its own plan and status keys,
+    and only the simulator on states, target fixes and ticks."""
+    everything = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                  "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
+    reading = [m for m in everything if m not in ("put", "delete")]
+    rules = [
+        {"id": "read", "permission": "allow", "flows": ["ingress", "egress"], "messages": reading,
+         "key_exprs": ["cloverleaf/**", "@/**"]},
+        {"id": "deliver", "permission": "allow", "flows": ["egress"], "messages": ["put", "delete"],
+         "key_exprs": ["cloverleaf/**"]},
+        {"id": "sim-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+         "key_exprs": ["cloverleaf/*/state/*", "cloverleaf/*/target/*", "cloverleaf/*/tick"]},
+    ]
+    subjects = [{"id": sim, "cert_common_names": [sim]}]
+    policies = [{"id": "sim", "rules": ["read", "deliver", "sim-writes"], "subjects": [sim]}]
+    for a in agents:
+        rules.append({"id": f"{a}-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+                      "key_exprs": [f"cloverleaf/*/plan/{a}", f"cloverleaf/*/status/{a}"]})
+        subjects.append({"id": a, "cert_common_names": [a]})
+        policies.append({"id": a, "rules": ["read", "deliver", f"{a}-writes"], "subjects": [a]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
 class ZenohTransport:

@@ -128,7 +128,8 @@ class SimNode:
         ev = {"observer": "sim", "agent": agent, "alive": alive, "t_s": self.world.t_s, "wall_s": time.time()}
         self.membership.append(ev)
         self.log.write("membership", agent=agent, alive=alive, t_s=self.world.t_s)
-        log.warning("t=%.1f s: %s %s the team", self.world.t_s, agent, "joined" if alive else "left")
+        (log.warning if not alive or self.world.t_s > 0 else log.info)(
+            "t=%.1f s: %s %s the team", self.world.t_s, agent, "joined" if alive else "left")
 
     def expected(self) -> list[str]:
         """The agents whose plans a lockstep cycle waits for: alive and reporting."""

@@ -1,0 +1,80 @@
+"""Zenoh mutual TLS with access control by certificate common name (real sessions on
+loopback)."""
+
+import time
+
+import pytest
+
+from cloverleaf.certs import make_mission_certs
+from cloverleaf.launch import free_port
+from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
+
+
+@pytest.fixture(scope="module")
+def pki(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pki")
+    good = make_mission_certs(root / "mission", ["sim", "uav1", "uav2"])
+    other = make_mission_certs(root / "other", ["uav1"])  # same names, another CA
+    return good, other
+
+
+@pytest.fixture
+def router(pki):
+    good, _ = pki
+    ep = f"tls/127.0.0.1:{free_port()}"
+    r = ZenohTransport(ZenohSettings(mode="router", listen=(ep,), tls_dir=str(good), tls_name="sim",
+                                     acl=mission_acl(["uav1", "uav2"])))
+    yield ep
+    r.close()
+
+
+def client(ep, tls_dir, name):
+    return ZenohTransport(ZenohSettings(mode="client", connect=(ep,), tls_dir=str(tls_dir), tls_name=name))
+
+
+def test_agent_cannot_publish_on_another_agents_plan_key(pki, router):
+    good, _ = pki
+    u1, u2 = client(router, good, "uav1"), client(router, good, "uav2")
+    try:
+        got = []
+        u2.subscribe("cloverleaf/m/plan/*", lambda k, p: got.append((k, p)))
+        time.sleep(0.5)
+        u1.publish("cloverleaf/m/plan/uav1", b"own")
+        u1.publish("cloverleaf/m/plan/uav2", b"forged")
+        u1.publish("cloverleaf/m/tick", b"forged tick")
+        deadline = time.monotonic() + 3
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        assert got == [("cloverleaf/m/plan/uav1", b"own")]
+    finally:
+        u1.close()
+        u2.close()
+
+
+def test_certificate_from_another_ca_is_refused(pki, router):
+    _, other = pki
+    with pytest.raises(Exception, match="(?i)unable to connect"):
+        client(router, other, "uav1")
+
+
+def test_plaintext_process_cannot_join_a_tls_mission(router):
+    plain_ep = router.replace("tls/", "tcp/")
+    with pytest.raises(Exception, match="(?i)unable to connect"):
+        ZenohTransport(ZenohSettings(mode="client", connect=(plain_ep,)))
+
+
+@pytest.mark.slow
+def test_launch_over_tls(scenario_dir, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    js = tmp_path / "o.json"
+    out = subprocess.run([sys.executable, "-m", "cloverleaf.cli", "launch", str(scenario_dir / "case4.toml"), "--quiet",
+                          "--tls", str(tmp_path / "certs"), "--json", str(js)], capture_output=True, text=True,
+                         timeout=240)
+    assert out.returncode == 0, out.stderr[-2000:]
+    data = json.loads(js.read_text())
+    assert data["coverage"] >= 0.95 and data["mesh"]["missing_plans"] == 0
+    assert (tmp_path / "certs" / "uav2.pem").exists()
