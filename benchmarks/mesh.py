@@ -48,7 +48,7 @@ def worker(args: argparse.Namespace) -> int:
 
     keys = Keys("bench")
     inbox: queue.Queue = queue.Queue()
-    tr = ZenohTransport(ZenohSettings(connect=(args.connect,)))
+    tr = ZenohTransport(ZenohSettings(mode="client", connect=(args.connect,)))  # as agents run
     try:
         tr.subscribe(keys.plan(), lambda k, p: inbox.put((time.monotonic(), p)))
         time.sleep(args.settle)

@@ -122,8 +122,6 @@ def _mesh(args: argparse.Namespace, scenario_name: str, mode: str, name: str = "
     from cloverleaf.processes import MeshOptions
 
     tls = getattr(args, "tls", None)
-    if tls and mode == "peer" and not args.mode:
-        mode = "client"  # with TLS, agents talk only through the router, which enforces the access rules
     return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
                        connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
                        lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name)
@@ -182,7 +180,9 @@ def cmd_agent(args: argparse.Namespace) -> int:
     if args.scheme:
         scenario = scenario.with_scheme(args.scheme)
     scenario.vehicle(args.id)  # a clear error for an unknown id
-    mesh = _mesh(args, scenario.name, "peer", args.id)
+    # A client routes everything through its router (the simulator or `cloverleaf router`),
+    # which also enforces the TLS access rules; `--mode peer` builds a router-less mesh.
+    mesh = _mesh(args, scenario.name, "client", args.id)
     if not mesh.connect and not mesh.zenoh_config:
         mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
     ps = scenario.planner

@@ -145,7 +145,7 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
         procs.append(sim)
         while "ready" not in sim.stdout.readline():
             pass
-        fuzzer = ZenohTransport(ZenohSettings(connect=(ep,)))
+        fuzzer = ZenohTransport(ZenohSettings(mode="client", connect=(ep,)))
         try:
             procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), "--mission", "fuzz",
                                            "--connect", ep]))
