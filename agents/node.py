@@ -40,6 +40,7 @@ from protocol.transport import Transport
 log = logging.getLogger(__name__)
 
 CLOCKS = ("lockstep", "realtime")
+DRAIN_BUDGET_S = 0.02  # longest the agent thread reads its inbox before it checks the clock
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -58,6 +59,7 @@ class AgentConfig:
     plan_loss: float = 0.0  # fault injection: drop this fraction of received peer plans
     plan_delay_s: float = 0.0  # fault injection: hold every received peer plan this long
     event_log: str | None = None
+    targets: tuple[str, ...] = ("tgt1",)  # the mission's target ids; fixes for others are ignored
 
     @property
     def position(self) -> int:
@@ -170,11 +172,11 @@ class AgentNode:
             self.dropped += 1
             log.debug("dropped malformed message on %s: %s", key, exc)
             return
+        if not self._on_its_key(key, msg):
+            self.dropped += 1  # a well-formed message on a key that is not its own
+            return
         if isinstance(msg, PlanMsg):
             if msg.sender == self.cfg.vehicle_id or msg.sender not in self.cfg.team:
-                return
-            if self.keys.last_segment(key) != msg.sender:
-                self.dropped += 1  # a plan must come on its sender's own key
                 return
             self.history[msg.sender].append(msg)
             self.log.write("peer_plan", peer=msg.sender, cycle=msg.cycle, round=msg.round, t_s=msg.t_s)
@@ -182,6 +184,9 @@ class AgentNode:
             if msg.vehicle == self.cfg.vehicle_id and (self.state is None or msg.t_s >= self.state.t_s):
                 self.state = msg
         elif isinstance(msg, TargetMsg):
+            if msg.target not in self.cfg.targets:
+                self.dropped += 1
+                return
             prev_t = self.tracks.get(msg.target)
             if prev_t is None or msg.t_s >= prev_t.t_s:
                 self.tracks[msg.target] = msg
@@ -191,6 +196,19 @@ class AgentNode:
             elif self.cfg.clock == "lockstep" and (self.pending is None or msg.cycle > self.pending.cycle):
                 self.pending = _Round(msg.cycle, msg.t_s, 0, time.monotonic())
                 self.cycle = msg.cycle
+
+    def _on_its_key(self, key: str, msg: object) -> bool:
+        """Each key carries one message type, and names its subject."""
+        k, last = self.keys, self.keys.last_segment(key)
+        if isinstance(msg, PlanMsg):
+            return key == k.plan(last) and last == msg.sender
+        if isinstance(msg, StateMsg):
+            return key == k.state(last) and last == msg.vehicle
+        if isinstance(msg, TargetMsg):
+            return key == k.target(last) and last == msg.target
+        if isinstance(msg, TickMsg):
+            return key == k.tick()
+        return False
 
     def _membership(self, agent: str, alive: bool) -> None:
         if agent == self.cfg.vehicle_id or agent not in self.cfg.team:
@@ -246,8 +264,13 @@ class AgentNode:
 
     def _plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None:
         assert self.state is not None
-        tracks = [self.tracks[t].to_track() for t in sorted(self.tracks)]
-        plan = self.agent.replan(self.state.state, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers)
+        tracks = [self.tracks[t].to_track() for t in self.cfg.targets if t in self.tracks]
+        try:
+            plan = self.agent.replan(self.state.state, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers)
+        except (ValueError, RuntimeError) as exc:  # inputs the planner cannot use: never fatal
+            log.error("%s t=%.1f s: cannot plan: %s", self.cfg.vehicle_id, t0_s, exc)
+            self.log.write("plan_error", t_s=t0_s, error=str(exc))
+            return
         fallback = self.agent.last_result is not None and plan is not self.agent.last_result.plan
         self.own_plans[(cycle, round_)] = plan
         if self.link is not None:
@@ -279,7 +302,7 @@ class AgentNode:
         self.transport.publish(self.keys.plan(self.cfg.vehicle_id), data)
 
     def _have_inputs(self, t_s: float) -> bool:
-        return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and len(self.tracks) >= self.cfg.planner.n_targets
+        return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and all(t in self.tracks for t in self.cfg.targets)
 
     def _lockstep_step(self) -> None:
         r = self.pending
@@ -325,7 +348,7 @@ class AgentNode:
             del self.own_plans[k]
 
     def _realtime_step(self) -> None:
-        if self.state is None or len(self.tracks) < self.cfg.planner.n_targets:
+        if self.state is None or not all(t in self.tracks for t in self.cfg.targets):
             return
         t = self.state.t_s
         if self.next_plan_t is None:
@@ -354,7 +377,10 @@ class AgentNode:
             try:
                 key, payload = self.inbox.get(timeout=0.02)
                 self._receive(key, payload)
-                while True:  # drain what else has arrived before deciding
+                # drain what else has arrived before deciding, but never for long: a flood
+                # of messages must not starve planning
+                deadline = time.monotonic() + DRAIN_BUDGET_S
+                while time.monotonic() < deadline:
                     key, payload = self.inbox.get_nowait()
                     self._receive(key, payload)
             except queue.Empty:

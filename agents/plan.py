@@ -83,7 +83,7 @@ class Plan:
         x, u = self.sample(np.minimum(t_nodes_s, self.end_s))
         beyond = t_nodes_s > self.end_s
         if beyond.any():
-            x_end, u_end = x[:, -1], u[:, -1]
+            x_end = x[:, -1]
             dt = t_nodes_s[beyond] - self.end_s
             wind = np.asarray(self.wind_ne_m_s)
             x[0, beyond] = x_end[0] + (x_end[2] * np.cos(x_end[PSI]) + wind[0]) * dt

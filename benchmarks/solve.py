@@ -11,15 +11,21 @@ the same objective, constraints, bounds and starting point.
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
+import os
+
+# One thread per BLAS: SciPy's threads would otherwise compete with IPOPT for 2 cores.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
 import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-from scipy.optimize import minimize
+import numpy as np  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -102,9 +108,6 @@ def main() -> int:
     ap.add_argument("--slsqp-every", type=int, default=5, help="solve every N-th recorded NLP with SLSQP too (0: never)")
     args = ap.parse_args()
     rows = [bench_case(c, args.slsqp_every) for c in args.cases.split(",")]
-    all_ms = []
-    for c in args.cases.split(","):
-        pass
     print(f"{'case':<7}{'solves':>7}{'failed':>7}{'med ms':>8}{'p95 ms':>8}{'max ms':>8}{'med it':>7}"
           f"{'slsqp n':>8}{'slsqp ms':>10}{'speedup':>9}")
     for r in rows:

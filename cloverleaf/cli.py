@@ -198,7 +198,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
                       planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
                       consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait,
                       stale_after_s=args.stale_after, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay,
-                      event_log=args.event_log)
+                      event_log=args.event_log, targets=tuple(t.id for t in scenario.targets))
     return serve_agent(cfg, mesh, bridge_cfg)
 
 

@@ -176,6 +176,8 @@ def _semantic(name: str, values: dict[str, Any]) -> None:
             raise ProtocolError("plan altitude and camera parameters must be positive")
         if np.any(values["states"][:, 2] <= 0):
             raise ProtocolError("plan airspeeds must be positive")
+    if name == "state" and values["state"][2] <= 0:
+        raise ProtocolError("state airspeed must be positive")
     if name == "status" and values["state"] not in AGENT_STATES:
         raise ProtocolError(f"status state must be one of {AGENT_STATES}, got {values['state']!r}")
 

@@ -150,7 +150,9 @@ class SimNode:
             self.counters.dropped_messages += 1
             log.debug("dropped malformed message on %s: %s", key, exc)
             return
-        if isinstance(msg, PlanMsg) and msg.sender in self.team and self.keys.last_segment(key) == msg.sender:
+        sender_key = self.keys.last_segment(key)
+        if isinstance(msg, PlanMsg) and key == self.keys.plan(sender_key) and msg.sender == sender_key \
+                and msg.sender in self.team:
             plan = msg.to_plan()
             self.counters.plans_received += 1
             self.cycle_plans[(msg.sender, msg.cycle, msg.round)] = plan
@@ -158,10 +160,13 @@ class SimNode:
                 prev = self.plan_msgs.get(msg.sender)
                 if prev is None or msg.seq > prev.seq:
                     self._adopt(msg.sender, plan, msg)
-        elif isinstance(msg, StatusMsg) and msg.sender in self.team and self.keys.last_segment(key) == msg.sender:
+        elif isinstance(msg, StatusMsg) and key == self.keys.status(sender_key) and msg.sender == sender_key \
+                and msg.sender in self.team:
             self.status[msg.sender] = msg
             if msg.sender in self.alive and msg.state != "final":
                 self.ready.add(msg.sender)
+        else:
+            self.counters.dropped_messages += 1  # well formed, but not for us or not on its own key
 
     def _adopt(self, vid: str, plan: Plan, msg: PlanMsg | None = None) -> None:
         self.plans[vid] = plan
@@ -184,7 +189,8 @@ class SimNode:
         try:
             key, payload, _ = self.inbox.get(timeout=timeout)
             self._handle(key, payload)
-            while True:
+            deadline = time.monotonic() + 0.02  # a flood must not stall the clock
+            while time.monotonic() < deadline:
                 key, payload, _ = self.inbox.get_nowait()
                 self._handle(key, payload)
         except queue.Empty:

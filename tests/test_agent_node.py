@@ -25,7 +25,8 @@ def case4(scenario_dir):
 
 def make_agent(scenario, vid, bus, **kw):
     team = tuple(v.id for v in scenario.vehicles)
-    cfg = AgentConfig(vehicle_id=vid, mission="m", team=team, planner=scenario.planner_config(vid), **kw)
+    cfg = AgentConfig(vehicle_id=vid, mission="m", team=team, planner=scenario.planner_config(vid),
+                      targets=tuple(t.id for t in scenario.targets), **kw)
     return AgentNode(cfg, MemoryTransport(bus))
 
 
@@ -39,6 +40,9 @@ def test_malformed_and_misaddressed_messages_are_counted_and_dropped(case4):
     agent.handle(keys.plan("uav3"), encode(forged))  # uav1's plan on another key
     assert agent.dropped == 3
     assert not any(agent.history.values())
+    agent.handle(keys.plan("uav1"), encode(samples()["target"]))  # a target fix on a plan key
+    agent.handle(keys.target("tgt1"), encode(samples()["tick"]))  # a tick on a target key
+    assert agent.dropped == 5 and not agent.tracks and agent.pending is None
     agent.handle(keys.plan("uav1"), encode(forged))
     assert len(agent.history["uav1"]) == 1
 

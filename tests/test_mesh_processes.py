@@ -126,7 +126,8 @@ def test_agents_meet_through_a_router(scenario_dir, tmp_path):
 
 
 def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
-    """Random and truncated bytes on every key an agent and the simulator listen to."""
+    """100 000 random, truncated and bit-flipped messages on the keys a running agent
+    process and the simulator listen to: no crash, no hang, drops counted."""
     import random
 
     from protocol.codec import encode
@@ -141,24 +142,45 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
     procs = []
     try:
         sim = subprocess.Popen([*CLI, "sim", str(scenario), "--mission", "fuzz", "--listen", ep, "--record",
-                                str(record)], stdout=subprocess.PIPE, text=True)
+                                str(record), "--clock", "realtime", "--speed", "4"], stdout=subprocess.PIPE, text=True)
         procs.append(sim)
         while "ready" not in sim.stdout.readline():
             pass
         fuzzer = ZenohTransport(ZenohSettings(mode="client", connect=(ep,)))
         try:
             procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), "--mission", "fuzz",
-                                           "--connect", ep]))
+                                           "--connect", ep, "--clock", "realtime"]))
             keys, rng = Keys("fuzz"), random.Random(3)
             valid = [encode(m) for m in samples().values()]
-            sent = 0
-            while sim.poll() is None and sent < 3000:
-                blob = rng.choice(valid)
-                junk = rng.choice([blob[: rng.randrange(len(blob))], bytes(rng.randrange(256) for _ in range(40))])
-                fuzzer.publish(rng.choice([keys.plan("uav9"), keys.state("uav1"), keys.tick(), keys.status("uav1"),
-                                           keys.target("tgt1")]), junk)
+            from protocol.codec import ProtocolError, decode
+
+            time.sleep(1.0)
+            # Undecodable bytes on every key; mutated-but-decodable messages only where the
+            # protocol says to ignore them (a stranger's plan, an unknown target, a status).
+            # A well-formed forged tick or state would be obeyed: that is what --tls stops.
+            sent = undecodable_to_agent = 0
+            any_key = [keys.plan("uav9"), keys.plan("uav1"), keys.state("uav1"), keys.tick(), keys.status("uav1"),
+                       keys.target("tgt1"), keys.target("tgt7")]
+            harmless = [keys.plan("uav9"), keys.status("uav9"), keys.target("tgt7")]
+            while sim.poll() is None and sent < 100_000:
+                blob = bytearray(rng.choice(valid))
+                if sent % 3 == 2:
+                    blob[rng.randrange(len(blob))] ^= 1 << rng.randrange(8)
+                    junk, key = bytes(blob), rng.choice(harmless)
+                else:
+                    junk = (bytes(rng.getrandbits(8) for _ in range(rng.randrange(1, 48))) if sent % 3 == 0
+                            else bytes(blob[: rng.randrange(len(blob))]))
+                    key = rng.choice(any_key)
+                try:
+                    decode(junk)
+                except ProtocolError:
+                    undecodable_to_agent += "/status/" not in key
+                else:
+                    undecodable_to_agent += "/status/" not in key  # decodable, but on a foreign key
+                fuzzer.publish(key, junk)
                 sent += 1
-                time.sleep(0.001)
+                if sent % 100 == 0:
+                    time.sleep(0.012)  # ~5000 messages/s: a hostile but not saturating rate
         finally:
             fuzzer.close()
         assert sim.wait(timeout=180) == 0
@@ -168,9 +190,11 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
                 p.send_signal(signal.SIGTERM)
             p.wait(timeout=15)
     data = json.loads(record.read_text())
-    assert data["stats"]["uav1"]["replans"] == 50  # the mission went on
-    dropped = data["extra"]["agent_dropped_messages"]["uav1"] + data["extra"]["sim_dropped_messages"]
-    assert dropped > 0
+    assert data["stats"]["uav1"]["replans"] >= 45  # the mission went on
+    assert sent == 100_000
+    # every undecodable message on the agent's keys was counted as dropped
+    assert data["extra"]["agent_dropped_messages"]["uav1"] >= undecodable_to_agent
+    assert data["extra"]["sim_dropped_messages"] > 0
     assert wait_gone() == []
 
 
