@@ -142,7 +142,7 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
     procs = []
     try:
         sim = subprocess.Popen([*CLI, "sim", str(scenario), "--mission", "fuzz", "--listen", ep, "--record",
-                                str(record), "--clock", "realtime", "--speed", "4"], stdout=subprocess.PIPE, text=True)
+                                str(record), "--clock", "realtime", "--speed", "2"], stdout=subprocess.PIPE, text=True)
         procs.append(sim)
         while "ready" not in sim.stdout.readline():
             pass
@@ -180,7 +180,7 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
                 fuzzer.publish(key, junk)
                 sent += 1
                 if sent % 100 == 0:
-                    time.sleep(0.012)  # ~5000 messages/s: a hostile but not saturating rate
+                    time.sleep(0.008)  # a few thousand messages/s: hostile, but not saturating 2 cores
         finally:
             fuzzer.close()
         assert sim.wait(timeout=180) == 0
