@@ -57,7 +57,7 @@ class Weights:
     distance: float = 0.2
     distance_scale_m: float = 500.0
     view: float = 1.0
-    overlap: float = 0.3
+    overlap: float = 0.35
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -175,7 +175,7 @@ class Planner:
         c, w, lim, cam, sur = self.cfg, self.cfg.weights, self.cfg.limits, self.cfg.camera, self.cfg.surrogate
         return np.array([
             c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
-            w.accel, w.bank, w.distance, w.distance_scale_m, w.view, w.overlap,
+            w.accel, w.bank, w.distance, w.distance_scale_m, w.view, w.overlap if c.n_peer_slots > 1 else 0.0,
             cam.width_px, cam.height_px, cam.focal_px,
             sur.max_sharpness, sur.clip_sharpness, sur.team_sharpness, sur.depth_eps_m2, sur.guide,
         ], dtype=float)
@@ -190,7 +190,10 @@ class Planner:
         U = ca.SX.sym("U", NU, cfg.n_nodes)
         tracks = ca.SX.sym("tracks", 4, cfg.n_targets)  # (N, E, vN, vE) at plan start
         wind = ca.SX.sym("wind", 2)
-        peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_peer_slots * cfg.n_targets)
+        # The peers enter as ONE number per grid point and target: the soft minimum of their
+        # views (softmin is associative, so softmin(own, p1..pK) = softmin(own, softmin(p1..pK))).
+        # The NLP is then the same whatever the team size: per-agent work stays flat.
+        peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_targets)
         k = ca.SX.sym("k", len(self._constants()))
         seg, alt, a_max, bank_max = k[0], k[1], k[2], k[3]
         w = Weights(accel=k[4], bank=k[5], distance=k[6], distance_scale_m=k[7], view=k[8], overlap=k[9])
@@ -210,13 +213,13 @@ class Planner:
                 stage += w.distance * d2 / w.distance_scale_m**2
                 clipped, off_axis = target_in_view_surrogate_parts(x, u[BANK], alt, tgt, cam, sur)
                 own = clipped + sur.guide * off_axis
-                others = [peers[g, j * cfg.n_peer_slots + s] for s in range(cfg.n_peer_slots)]
-                stage += w.view * smooth_min([own, *others], sur.team_sharpness)
-                if cfg.n_peer_slots > 1:  # with one peer the team minimum already staggers
-                    # smooth "in view" indicators (logistic in 1 - J): the parabolic J
-                    # itself is almost 1 near the image edge, where the target still counts
-                    in_view = lambda j: 1.0 / (1.0 + ca.exp(-10.0 * (1.0 - j)))  # noqa: E731
-                    stage += w.overlap * in_view(clipped) * in_view(smooth_min(others, sur.team_sharpness))
+                team_peers = peers[g, j]
+                stage += w.view * smooth_min([own, team_peers], sur.team_sharpness)
+                # smooth "in view" indicators (logistic in 1 - J): the parabolic J itself is
+                # almost 1 near the image edge, where the target still counts. The weight is
+                # zero with fewer than two peers: there the team minimum already staggers.
+                in_view = lambda j: 1.0 / (1.0 + ca.exp(-10.0 * (1.0 - j)))  # noqa: E731
+                stage += w.overlap * in_view(clipped) * in_view(team_peers)
             cost += quad[g] * seg * stage
 
         dec = ca.veccat(X_free, U)
@@ -246,16 +249,18 @@ class Planner:
 
     # -- per-cycle ------------------------------------------------------------------
     def peer_profile(self, t0_s: float, peer_plans: Sequence[Plan], tracks: Sequence[TargetTrack]) -> np.ndarray:
-        """The peers' smooth J_tiv on this horizon's grid; empty slots read 1 (no view)."""
+        """The team's view without this aircraft on this horizon's grid, (n_grid, n_targets):
+        the soft minimum of every peer slot's smooth J_tiv (an empty slot reads 1, no view)."""
         cfg = self.cfg
         if len(peer_plans) > cfg.n_peer_slots:
             raise ValueError(f"{len(peer_plans)} peer plans but only {cfg.n_peer_slots} peer slots")
-        prof = np.ones((cfg.n_grid, cfg.n_peer_slots * cfg.n_targets))
         t = t0_s + cfg.grid_offsets_s()
+        out = np.ones((cfg.n_grid, cfg.n_targets))
         for j, track in enumerate(tracks):
-            for s, plan in enumerate(peer_plans):
-                prof[:, j * cfg.n_peer_slots + s] = plan.view_profile(t, track, cfg.surrogate)
-        return prof
+            slots = [plan.view_profile(t, track, cfg.surrogate) for plan in peer_plans]
+            slots += [np.ones(cfg.n_grid)] * (cfg.n_peer_slots - len(peer_plans))
+            out[:, j] = smooth_min(slots, cfg.surrogate.team_sharpness)
+        return out
 
     def cold_guess(self, x0: np.ndarray, wind_ne: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """No information about the answer: straight, level, constant speed from x0."""

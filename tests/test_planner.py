@@ -80,7 +80,7 @@ def test_peer_that_sees_the_target_lowers_the_incentive(planner):
     # a synthetic plan: level flight directly above the target, heading north, 0 speed
     # drift is not allowed, so instead mark the peer's profile directly)
     prof = planner.peer_profile(0.0, [], STATIONARY)
-    assert np.all(prof == 1.0)
+    assert np.all(prof <= 1.0) and np.all(prof > 0.95)  # two empty slots: soft minimum of 1s
     watcher = Plan(alone.plan.t_s, np.tile([0.0, 0.0, 11.2, 0.0], (11, 1)), np.zeros((11, 2)), (0.0, 0.0), 91.44)
     prof = planner.peer_profile(0.0, [watcher], STATIONARY)
     assert prof[0, 0] < 0.1
