@@ -169,13 +169,16 @@ class Planner:
         self._last_lam: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- construction ---------------------------------------------------------------
-    def _constants(self) -> np.ndarray:
+    def _constants(self, n_peers: int | None = None) -> np.ndarray:
         """Per-vehicle numbers that enter the NLP as parameters, so that one compiled
         NLP serves every vehicle with the same grid and slot count."""
         c, w, lim, cam, sur = self.cfg, self.cfg.weights, self.cfg.limits, self.cfg.camera, self.cfg.surrogate
         return np.array([
             c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
-            w.accel, w.bank, w.distance, w.distance_scale_m, w.view, w.overlap if c.n_peer_slots > 1 else 0.0,
+            # the overlap incentive only with two or more peers flying: with one, the team
+            # minimum already staggers the passes (paper case 4)
+            w.accel, w.bank, w.distance, w.distance_scale_m, w.view,
+            w.overlap if (c.n_peer_slots if n_peers is None else n_peers) > 1 else 0.0,
             cam.width_px, cam.height_px, cam.focal_px,
             sur.max_sharpness, sur.clip_sharpness, sur.team_sharpness, sur.depth_eps_m2, sur.guide,
         ], dtype=float)
@@ -298,7 +301,8 @@ class Planner:
         xs[0] = x0
         track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
         par = np.concatenate(
-            [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(), self._constants()]
+            [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(),
+             self._constants(len(peer_plans))]
         )
         lbw, ubw = self._lbw.copy(), self._ubw.copy()
         w0 = np.clip(np.concatenate([xs[1:].ravel(), us.ravel()]), lbw, ubw)
