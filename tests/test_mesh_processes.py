@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -154,7 +155,10 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
             valid = [encode(m) for m in samples().values()]
             from protocol.codec import ProtocolError, decode
 
-            time.sleep(1.0)
+            ready = threading.Event()
+            fuzzer.subscribe(keys.status("uav1"), lambda k, p: ready.set())  # the agent is up and listening
+            assert ready.wait(60)
+            time.sleep(0.5)
             # Undecodable bytes on every key; mutated-but-decodable messages only where the
             # protocol says to ignore them (a stranger's plan, an unknown target, a status).
             # A well-formed forged tick or state would be obeyed: that is what --tls stops.
