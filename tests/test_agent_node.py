@@ -30,6 +30,18 @@ def make_agent(scenario, vid, bus, **kw):
     return AgentNode(cfg, MemoryTransport(bus))
 
 
+def open_cycle_zero(scenario, bus, keys):
+    """What the simulator sends uav2 at t = 0: its state, the target fix, the first tick."""
+    sim = MemoryTransport(bus)
+    x = scenario.vehicles[1].initial_state()
+    sim.publish(keys.state("uav2"), encode(StateMsg(sender="sim", seq=1, t_s=0.0, vehicle="uav2", state=x,
+                                                    bank_rad=0.0, wind_ne_m_s=(0.0, 0.0))))
+    sim.publish(keys.target("tgt1"), encode(TargetMsg(sender="sim", seq=2, t_s=0.0, target="tgt1",
+                                                      pos_ne_m=(0.0, 0.0), vel_ne_m_s=(0.0, 0.0))))
+    sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=3, t_s=0.0, cycle=0)))
+    return sim, x
+
+
 def test_malformed_and_misaddressed_messages_are_counted_and_dropped(case4):
     bus = MemoryBus()
     agent = make_agent(case4, "uav2", bus)
@@ -56,13 +68,7 @@ def test_sequential_agent_waits_for_its_predecessor_but_not_forever(case4):
     agent = make_agent(case4, "uav2", bus, peer_wait_s=0.3)
     thread = threading.Thread(target=agent.run, kwargs={"max_wall_s": 5.0})
     thread.start()
-    sim = MemoryTransport(bus)
-    x = case4.vehicles[1].initial_state()
-    sim.publish(keys.state("uav2"), encode(StateMsg(sender="sim", seq=1, t_s=0.0, vehicle="uav2", state=x,
-                                                    bank_rad=0.0, wind_ne_m_s=(0.0, 0.0))))
-    sim.publish(keys.target("tgt1"), encode(TargetMsg(sender="sim", seq=2, t_s=0.0, target="tgt1",
-                                                      pos_ne_m=(0.0, 0.0), vel_ne_m_s=(0.0, 0.0))))
-    sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=3, t_s=0.0, cycle=0)))
+    sim, x = open_cycle_zero(case4, bus, keys)
     thread.join(timeout=0.15)
     assert not seen  # still waiting for uav1's plan
     thread.join(timeout=3.0)
@@ -109,13 +115,7 @@ def test_a_departed_predecessor_is_not_waited_for(case4):
     uav1.close()  # its liveliness token goes: it left the team
     thread = threading.Thread(target=agent.run, kwargs={"max_wall_s": 5.0})
     thread.start()
-    sim = MemoryTransport(bus)
-    x = case4.vehicles[1].initial_state()
-    sim.publish(keys.state("uav2"), encode(StateMsg(sender="sim", seq=1, t_s=0.0, vehicle="uav2", state=x,
-                                                    bank_rad=0.0, wind_ne_m_s=(0.0, 0.0))))
-    sim.publish(keys.target("tgt1"), encode(TargetMsg(sender="sim", seq=2, t_s=0.0, target="tgt1",
-                                                      pos_ne_m=(0.0, 0.0), vel_ne_m_s=(0.0, 0.0))))
-    sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=3, t_s=0.0, cycle=0)))
+    sim, x = open_cycle_zero(case4, bus, keys)
     deadline = time.monotonic() + 3.0
     while not seen and time.monotonic() < deadline:
         time.sleep(0.02)
