@@ -19,7 +19,7 @@ import numpy as np
 from agents.codegen import compiled_solver
 from agents.collocation import simpson_weights
 from agents.plan import Plan, TargetTrack
-from agents.planner import PlannerConfig, control_bounds, ipopt_options, state_bounds, transcribe
+from agents.planner import PlannerConfig, control_bounds, ipopt_options, midpoint_speed_limits, state_bounds, transcribe
 from cloverleaf.models import ACC, BANK, NU, NX, PSI, V, smooth_min, target_in_view_surrogate
 
 
@@ -58,11 +58,20 @@ class CentralPlanner:
         tracks = ca.SX.sym("tracks", 4, self.n_targets)
         wind = ca.SX.sym("wind", 2)
         quad = simpson_weights(n, 1.0)
-        defects, grids = [], []
+        defects, grids, lbg, ubg = [], [], [], []
         for v in range(K):
+            c = self.cfgs[self.ids[v]]
             d, gx, gu = transcribe(ca.horzcat(x0[:, v], Xf[v]), Us[v], wind, seg)
             defects += d
+            lbg.append(np.zeros(NX * n))
+            ubg.append(np.zeros(NX * n))
+            if c.midpoint_speed_limits:
+                mid, lo, hi = midpoint_speed_limits(gx, c.limits)
+                defects += mid
+                lbg.append(lo)
+                ubg.append(hi)
             grids.append((gx, gu))
+        self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
         cost = 0
         for g in range(2 * n + 1):
             offset_s = 0.5 * g * seg
@@ -122,7 +131,7 @@ class CentralPlanner:
         w0 = np.clip(np.concatenate(guess), self._lbw, self._ubw)
         track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
         par = np.concatenate([x0.ravel(), track_par.ravel(), np.asarray(wind_ne, dtype=float)])
-        args = dict(x0=w0, p=par, lbx=self._lbw, ubx=self._ubw, lbg=0.0, ubg=0.0)
+        args = dict(x0=w0, p=par, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
         solver = self._cold
         if warm and self._last is not None:
             args.update(lam_x0=self._last[1], lam_g0=self._last[2])

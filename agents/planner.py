@@ -73,6 +73,10 @@ class PlannerConfig:
     n_peer_slots: int = 3
     max_iter: int = 100
     max_wall_s: float = 1.0
+    # Speed limits at the segment midpoints too (see `midpoint_speed_limits`). Off by
+    # default: it makes every plan flyable at stall but costs ~30 % solve time (measured
+    # on cases 2 and 4), and only a slow target keeps the aircraft at stall.
+    midpoint_speed_limits: bool = False
     compiled: bool = True  # C code of the NLP compiled once and cached (agents.codegen)
 
     @property
@@ -132,6 +136,18 @@ def transcribe(X: ca.SX, U: ca.SX, wind: ca.SX, seg: ca.SX) -> tuple[list, list,
     grid_x.append(X[:, n])
     grid_u.append(U[:, n])
     return defects, grid_x, grid_u
+
+
+def midpoint_speed_limits(grid_x: list, lim: Limits) -> tuple[list, np.ndarray, np.ndarray]:
+    """Constraint rows keeping the speed inside its limits at every segment midpoint.
+
+    The node bounds alone let a linear acceleration take the cubic speed below stall
+    between two nodes (accelerate late, decelerate early): a plan the aircraft cannot fly,
+    which the simulator and the bridge then clip.
+    """
+    n = (len(grid_x) - 1) // 2
+    rows = [grid_x[2 * i + 1][V] for i in range(n)]
+    return rows, np.full(n, lim.speed_min_m_s), np.full(n, lim.speed_max_m_s)
 
 
 def ipopt_options(max_iter: int, max_wall_s: float) -> dict:
@@ -227,7 +243,12 @@ class Planner:
 
         dec = ca.veccat(X_free, U)
         par = ca.veccat(x0, tracks, wind, peers, k)
-        nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
+        rows, self.lbg, self.ubg = list(defects), np.zeros(NX * n), np.zeros(NX * n)
+        if cfg.midpoint_speed_limits:
+            mid, lo, hi = midpoint_speed_limits(grid_x, cfg.limits)
+            rows += mid
+            self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
+        nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
         opts = ipopt_options(cfg.max_iter, cfg.max_wall_s)
         # A warm start is close to the answer: reuse the previous multipliers too, which
         # roughly halves the iterations of a replan and keeps it near the last plan.
@@ -243,7 +264,7 @@ class Planner:
         self._defect_fn = ca.Function("defects", [dec, par], [ca.veccat(*defects)])
         # objective and constraints without derivatives, for derivative-free baselines
         self.objective_fn = ca.Function("f", [dec, par], [cost])
-        self.constraints_fn = ca.Function("g", [dec, par], [ca.veccat(*defects)])
+        self.constraints_fn = ca.Function("g", [dec, par], [ca.veccat(*rows)])  # within [lbg, ubg]
 
         # veccat stacks column by column: nodes 1..n's states, then every node's control.
         (lb_x, ub_x), (lb_u, ub_u) = state_bounds(cfg.limits, n), control_bounds(cfg.limits, cfg.n_nodes)
@@ -327,7 +348,7 @@ class Planner:
         inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm)
         cfg, turns, par, lam = self.cfg, inst.turns, inst.par, inst.lam
         x0 = inst.x0
-        args = dict(x0=inst.w0, p=par, lbx=inst.lbw, ubx=inst.ubw, lbg=0.0, ubg=0.0)
+        args = dict(x0=inst.w0, p=par, lbx=inst.lbw, ubx=inst.ubw, lbg=self.lbg, ubg=self.ubg)
         if lam is not None:
             args.update(lam_x0=lam[0], lam_g0=lam[1])
 

@@ -62,11 +62,16 @@ def record(case: str):
 def slsqp_solve(planner: Planner, inst) -> tuple[float, bool, int]:
     f = lambda w: float(planner.objective_fn(w, inst.par))  # noqa: E731
     g = lambda w: np.asarray(planner.constraints_fn(w, inst.par)).ravel()  # noqa: E731
+    eq = planner.lbg == planner.ubg  # the defects; any other rows are two-sided limits
+    cons = [{"type": "eq", "fun": lambda w: g(w)[eq]}]
+    if not eq.all():
+        cons.append({"type": "ineq", "fun": lambda w: np.concatenate(
+            [g(w)[~eq] - planner.lbg[~eq], planner.ubg[~eq] - g(w)[~eq]])})
     bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None) for lo, hi in zip(inst.lbw, inst.ubw)]
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = minimize(f, inst.w0, method="SLSQP", bounds=bounds, constraints=[{"type": "eq", "fun": g}],
+        res = minimize(f, inst.w0, method="SLSQP", bounds=bounds, constraints=cons,
                        options={"maxiter": 300, "ftol": 1e-6})
     return time.perf_counter() - start, bool(res.success), int(res.nit)
 

@@ -58,6 +58,7 @@ class PlannerSettings:
     consensus_rounds: int = 2
     max_wall_s: float = 1.0
     max_iter: int = 100
+    midpoint_speed_limits: bool = False
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
 
@@ -97,6 +98,7 @@ class Scenario:
             n_peer_slots=slots,
             max_iter=p.max_iter,
             max_wall_s=p.max_wall_s,
+            midpoint_speed_limits=p.midpoint_speed_limits,
         )
 
     def with_scheme(self, scheme: str) -> Scenario:
@@ -145,6 +147,13 @@ class _Table:
             raise self.error(key, f"must be an integer, got {value!r}")
         if not lo <= value <= hi:
             raise self.error(key, f"must be within [{lo}, {hi}], got {value!r}")
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        self.used.add(key)
+        value = self.data.get(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, got {value!r}")
         return value
 
     def text(self, key: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
@@ -285,6 +294,7 @@ def _planner(t: _Table) -> PlannerSettings:
         consensus_rounds=t.integer("consensus_rounds", d.consensus_rounds, 1, 10),
         max_wall_s=t.num("max_wall_s", d.max_wall_s, _within(0.001, 60.0)),
         max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
+        midpoint_speed_limits=t.boolean("midpoint_speed_limits", d.midpoint_speed_limits),
         weights=_weights(t.table("weights")),
         surrogate=_surrogate(t.table("surrogate")),
     )

@@ -27,7 +27,8 @@ def test_case2_cloverleaf(scenario_dir):
     assert out["max_range_m"] < 250.0  # it stays over the target once there
 
 
-@pytest.mark.xfail(reason="planner reaches ~0.81-0.88 on case 3; the issue's floor is 0.97", strict=False)
+@pytest.mark.xfail(reason="the planner reaches 0.88 on case 3 (README, \"What does not work yet\"); the issue's floor is 0.97",
+                   strict=False)
 def test_case3_slow_target_issue_floor(scenario_dir):
     _, out = run(scenario_dir, "case3")
     assert out["coverage"] >= 0.97
@@ -35,7 +36,10 @@ def test_case3_slow_target_issue_floor(scenario_dir):
 
 def test_case3_slow_target_regression_floor(scenario_dir):
     _, out = run(scenario_dir, "case3")
-    assert out["coverage"] >= 0.75
+    assert out["coverage"] >= 0.80
+    # midpoint speed limits on: the plans never ask for less than stall, so the
+    # simulator (almost) never has to hold the speed up
+    assert out["per_vehicle"]["uav1"]["speed_saturations"] <= 20
 
 
 def test_case4_two_uavs_stagger(scenario_dir):

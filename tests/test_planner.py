@@ -104,3 +104,24 @@ def test_wall_time_budget_bounds_a_solve():
     res = tight.solve(np.array([-700.0, 600.0, 12.0, 2.0]), 0.0, STATIONARY, np.zeros(2))
     assert res.solve_time_s < 0.5  # the budget stops IPOPT; generous for a slow machine
     assert isinstance(res.success, bool)
+
+
+def _midpoint_speeds(plan):
+    t = 0.5 * (plan.t_s[:-1] + plan.t_s[1:])
+    return plan.sample(t)[0][2]
+
+
+def test_midpoint_speed_limits_keep_the_plan_above_stall():
+    # Following a target slower than stall: without the midpoint rows the optimiser lets
+    # the cubic speed dip below stall between nodes (it wants to be slower than it can).
+    slow = [TargetTrack((30.0, 0.0), (9.0, 0.0), 0.0)]
+    x0 = np.array([0.0, 0.0, 11.2, 0.0])
+    loose = Planner(PlannerConfig(n_peer_slots=1))
+    strict = Planner(PlannerConfig(n_peer_slots=1, midpoint_speed_limits=True))
+    stall = strict.cfg.limits.speed_min_m_s
+    res_loose = loose.solve(x0, 0.0, slow, np.zeros(2))
+    res = strict.solve(x0, 0.0, slow, np.zeros(2))
+    assert res_loose.success and res.success
+    assert _midpoint_speeds(res_loose.plan).min() < stall - 0.05  # the defect this option exists for
+    assert _midpoint_speeds(res.plan).min() >= stall - 1e-4
+    assert len(strict.lbg) == len(loose.lbg) + strict.cfg.n_segments

@@ -26,6 +26,7 @@ def test_case_specifics(scenario_dir):
     c5 = load_scenario(scenario_dir / "case5.toml")
     assert c5.wind_ne_m_s == (0.0, 7.717) and c5.planner.horizon_s == 30.0 and c5.planner.segments == 10
     c3 = load_scenario(scenario_dir / "case3.toml")
+    assert c3.planner_config("uav1").midpoint_speed_limits  # it flies at stall
     t = c3.targets[0]
     assert math.hypot(t.vel_north_m_s, t.vel_east_m_s) == pytest.approx(9.906, abs=1e-3)
 
@@ -65,6 +66,7 @@ def test_base_parses():
          "vehicles", "duplicate id"),
         (BASE.replace('id = "uav1"', 'id = "uav1"\nlimits = { bank_max_deg = 80 }'), "vehicles[0].limits.bank_max_deg", "within"),
         (BASE.replace("speed_m_s = 20.0", "speed_m_s = nan"), "vehicles[0].initial.speed_m_s", "finite"),
+        (BASE + "[planner]\nmidpoint_speed_limits = 1\n", "planner.midpoint_speed_limits", "true or false"),
     ],
 )
 def test_bad_file_names_field_and_problem(text, field, problem):
