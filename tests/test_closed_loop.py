@@ -27,8 +27,8 @@ def test_case2_cloverleaf(scenario_dir):
     assert out["max_range_m"] < 250.0  # it stays over the target once there
 
 
-@pytest.mark.xfail(reason="the planner reaches 0.88 on case 3 (README, \"What does not work yet\"); the issue's floor is 0.97",
-                   strict=False)
+@pytest.mark.xfail(reason="the planner reaches 0.88 on case 3 (README, 'What does not work yet'); "
+                          "the issue's floor is 0.97", strict=False)
 def test_case3_slow_target_issue_floor(scenario_dir):
     _, out = run(scenario_dir, "case3")
     assert out["coverage"] >= 0.97
