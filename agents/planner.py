@@ -142,7 +142,7 @@ def midpoint_speed_limits(grid_x: list, lim: Limits) -> tuple[list, np.ndarray, 
     """Constraint rows keeping the speed inside its limits at every segment midpoint.
 
     The node bounds alone let a linear acceleration take the cubic speed below stall
-    between two nodes (accelerate late, decelerate early): a plan the aircraft cannot fly,
+    between two nodes (decelerate early, accelerate late): a plan the aircraft cannot fly,
     which the simulator and the bridge then clip.
     """
     n = (len(grid_x) - 1) // 2
