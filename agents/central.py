@@ -58,16 +58,16 @@ class CentralPlanner:
         tracks = ca.SX.sym("tracks", 4, self.n_targets)
         wind = ca.SX.sym("wind", 2)
         quad = simpson_weights(n, 1.0)
-        defects, grids, lbg, ubg = [], [], [], []
+        rows, grids, lbg, ubg = [], [], [], []  # defects, then any midpoint speed rows
         for v in range(K):
             c = self.cfgs[self.ids[v]]
             d, gx, gu = transcribe(ca.horzcat(x0[:, v], Xf[v]), Us[v], wind, seg)
-            defects += d
+            rows += d
             lbg.append(np.zeros(NX * n))
             ubg.append(np.zeros(NX * n))
             if c.midpoint_speed_limits:
                 mid, lo, hi = midpoint_speed_limits(gx, c.limits)
-                defects += mid
+                rows += mid
                 lbg.append(lo)
                 ubg.append(hi)
             grids.append((gx, gu))
@@ -91,7 +91,7 @@ class CentralPlanner:
             cost += quad[g] * seg * stage
         dec = ca.veccat(*[ca.veccat(Xf[v], Us[v]) for v in range(K)])
         par = ca.veccat(x0, tracks, wind)
-        nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*defects)}
+        nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
         opts = ipopt_options(first.max_iter, first.max_wall_s * K)
         cold_opts = {**opts, "ipopt.max_iter": max(first.max_iter, 500)}
         warm_opts = {**opts, "ipopt.warm_start_init_point": "yes"}
