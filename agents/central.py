@@ -43,8 +43,8 @@ class CentralPlanner:
         first = cfgs[self.ids[0]]
         self.n, self.seg, self.n_targets = first.n_segments, first.seg_s, first.n_targets
         for c in cfgs.values():
-            if (c.n_segments, c.horizon_s, c.weights, c.surrogate) != (first.n_segments, first.horizon_s,
-                                                                         first.weights, first.surrogate):
+            if (c.n_segments, c.horizon_s, c.samples_per_segment, c.weights, c.surrogate) != (
+                    first.n_segments, first.horizon_s, first.samples_per_segment, first.weights, first.surrogate):
                 raise ValueError("central planning needs one horizon, grid, weights and surrogate for all")
         self._build(first, compiled if compiled is not None else first.compiled)
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # w, lam_x, lam_g
@@ -57,24 +57,25 @@ class CentralPlanner:
         Us = [ca.SX.sym(f"U{v}", NU, n + 1) for v in range(K)]
         tracks = ca.SX.sym("tracks", 4, self.n_targets)
         wind = ca.SX.sym("wind", 2)
-        quad = simpson_weights(n, 1.0)
+        m = first.samples_per_segment
+        quad = simpson_weights(n, 1.0, m)
         rows, grids, lbg, ubg = [], [], [], []  # defects, then any midpoint speed rows
         for v in range(K):
             c = self.cfgs[self.ids[v]]
-            d, gx, gu = transcribe(ca.horzcat(x0[:, v], Xf[v]), Us[v], wind, seg)
-            rows += d
+            tr = transcribe(ca.horzcat(x0[:, v], Xf[v]), Us[v], wind, seg, m)
+            rows += tr.defects
             lbg.append(np.zeros(NX * n))
             ubg.append(np.zeros(NX * n))
             if c.midpoint_speed_limits:
-                mid, lo, hi = midpoint_speed_limits(gx, c.limits)
+                mid, lo, hi = midpoint_speed_limits(tr.midpoints, c.limits)
                 rows += mid
                 lbg.append(lo)
                 ubg.append(hi)
-            grids.append((gx, gu))
+            grids.append((tr.grid_x, tr.grid_u))
         self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
         cost = 0
-        for g in range(2 * n + 1):
-            offset_s = 0.5 * g * seg
+        for g in range(m * n + 1):
+            offset_s = g * seg / m
             stage = 0
             views = {j: [] for j in range(self.n_targets)}
             for v, vid in enumerate(self.ids):

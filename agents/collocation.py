@@ -37,17 +37,21 @@ def segment_defect(rhs: Rhs, x_i: Any, x_j: Any, u_i: Any, u_j: Any, seg_s: floa
     return rhs(x_c, u_c) - midpoint_slope(x_i, x_j, f_i, f_j, seg_s)
 
 
-def simpson_weights(n_segments: int, seg_s: float) -> np.ndarray:
-    """Weights over the interleaved grid node, mid, node, …, node (2n+1 points).
+def simpson_weights(n_segments: int, seg_s: float, samples: int = 2) -> np.ndarray:
+    """Composite Simpson weights over `samples` equal steps per segment (samples even):
+    node, …, mid, …, node, … (samples * n + 1 points).
 
-    Simpson's rule per segment, T/6 (L_i + 4 L_c + L_j), consistent with the cubic
-    states and the midpoint collocation.
+    With two samples this is Simpson's rule per segment, T/6 (L_i + 4 L_c + L_j), on the
+    nodes and collocation midpoints; more samples integrate the same cubic states and
+    linear controls more finely (a narrow camera pass is then not missed between points).
     """
-    w = np.zeros(2 * n_segments + 1)
+    if samples < 2 or samples % 2:
+        raise ValueError(f"samples per segment must be even and >= 2, got {samples}")
+    h = seg_s / samples
+    pattern = np.array([1.0] + [4.0, 2.0] * (samples // 2 - 1) + [4.0, 1.0]) * h / 3.0
+    w = np.zeros(samples * n_segments + 1)
     for k in range(n_segments):
-        w[2 * k] += seg_s / 6.0
-        w[2 * k + 1] += 4.0 * seg_s / 6.0
-        w[2 * k + 2] += seg_s / 6.0
+        w[samples * k: samples * (k + 1) + 1] += pattern
     return w
 
 

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from agents.codegen import compiled_solver
-from agents.collocation import midpoint_control, midpoint_slope, midpoint_state, simpson_weights
+from agents.collocation import hermite_eval, midpoint_control, midpoint_slope, midpoint_state, simpson_weights
 from agents.plan import Plan, TargetTrack
 from cloverleaf.models import (
     ACC,
@@ -45,7 +45,10 @@ class Weights:
     """Objective weights (SPEC §4); each term is normalised so 1.0 means 'at the limit'.
 
     L = accel (a/a_max)^2 + bank (phi/phi_max)^2 + distance (d/distance_scale_m)^2
-        + view * sum_targets J_tiv,team + overlap * sum_targets (1 - J_own)(1 - J_peers)
+        + view * sum_targets J_tiv,team + overlap * sum_targets I(J_own) I(J_peers)
+
+    with I the smooth in-view indicator of `in_view_indicator` and J_peers the peers'
+    soft minimum (the same that enters J_tiv,team).
 
     The overlap term is the paper's "simultaneous coverage is not advantageous" made an
     incentive: with three or more aircraft the team minimum alone leaves an agent
@@ -57,7 +60,7 @@ class Weights:
     distance: float = 0.2
     distance_scale_m: float = 500.0
     view: float = 1.0
-    overlap: float = 0.35
+    overlap: float = 0.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,6 +80,9 @@ class PlannerConfig:
     # default: it makes every plan flyable at stall but costs ~30 % solve time (measured
     # on cases 2 and 4), and only a slow target keeps the aircraft at stall.
     midpoint_speed_limits: bool = False
+    # Quadrature steps per segment for the objective (even; 2 = Simpson on nodes and
+    # midpoints). The peers' view profiles are exchanged on the same grid.
+    samples_per_segment: int = 2
     compiled: bool = True  # C code of the NLP compiled once and cached (agents.codegen)
 
     @property
@@ -89,8 +95,8 @@ class PlannerConfig:
 
     @property
     def n_grid(self) -> int:
-        """Points of the interleaved node/midpoint grid that peers' views are given on."""
-        return 2 * self.n_segments + 1
+        """Points of the quadrature grid that the peers' views are given on."""
+        return self.samples_per_segment * self.n_segments + 1
 
     def grid_offsets_s(self) -> np.ndarray:
         return np.linspace(0.0, self.horizon_s, self.n_grid)
@@ -120,33 +126,63 @@ class NlpInstance:
     x0: np.ndarray
 
 
-def transcribe(X: ca.SX, U: ca.SX, wind: ca.SX, seg: ca.SX) -> tuple[list, list, list]:
-    """Hermite–Simpson defects of one aircraft's node states X (4, n+1) and controls U
-    (2, n+1), and its states/controls on the interleaved node/midpoint grid."""
+@dataclass(frozen=True)
+class Transcription:
+    """One aircraft's Hermite–Simpson defects, its collocation midpoints, and its states
+    and controls on the quadrature grid (`samples` equal steps per segment)."""
+
+    defects: list
+    midpoints: list
+    grid_x: list
+    grid_u: list
+
+
+def transcribe(X: ca.SX, U: ca.SX, wind: ca.SX, seg: ca.SX, samples: int = 2) -> Transcription:
+    """Transcription of node states X (4, n+1) and controls U (2, n+1)."""
     n = X.shape[1] - 1
     rhs = lambda x, u: aircraft_rhs(x, u, wind)  # noqa: E731
     F = [rhs(X[:, i], U[:, i]) for i in range(n + 1)]
-    defects, grid_x, grid_u = [], [], []
+    defects, mids, grid_x, grid_u = [], [], [], []
     for i in range(n):
         x_c = midpoint_state(X[:, i], X[:, i + 1], F[i], F[i + 1], seg)
         u_c = midpoint_control(U[:, i], U[:, i + 1])
         defects.append(rhs(x_c, u_c) - midpoint_slope(X[:, i], X[:, i + 1], F[i], F[i + 1], seg))
-        grid_x += [X[:, i], x_c]
-        grid_u += [U[:, i], u_c]
+        mids.append(x_c)
+        for k in range(samples):
+            tau = k / samples
+            if k == 0:
+                grid_x.append(X[:, i])
+            elif 2 * k == samples:
+                grid_x.append(x_c)  # the cubic at tau = 1/2 is the collocation midpoint
+            else:
+                grid_x.append(hermite_eval(X[:, i], X[:, i + 1], F[i], F[i + 1], seg, tau))
+            grid_u.append(u_c if 2 * k == samples else (1 - tau) * U[:, i] + tau * U[:, i + 1])
     grid_x.append(X[:, n])
     grid_u.append(U[:, n])
-    return defects, grid_x, grid_u
+    return Transcription(defects, mids, grid_x, grid_u)
 
 
-def midpoint_speed_limits(grid_x: list, lim: Limits) -> tuple[list, np.ndarray, np.ndarray]:
+def in_view_indicator(j: ca.SX) -> ca.SX:
+    """Smooth 'in view' from a smooth J_tiv in [0, 1]: 0 outside the image (J = 1), ~1 near
+    its centre (0.76 at J = 0.8).
+
+    The parabolic J itself is almost 1 near the image edge, where the target still counts.
+    An indicator that stays well above 0 outside the image (the logistic used before read
+    0.5 there) also charges an aircraft for seeing the target alone, so the overlap weight
+    trades coverage away.
+    """
+    return ca.tanh(5.0 * (1.0 - j))
+
+
+def midpoint_speed_limits(midpoints: list, lim: Limits) -> tuple[list, np.ndarray, np.ndarray]:
     """Constraint rows keeping the speed inside its limits at every segment midpoint.
 
     The node bounds alone let a linear acceleration take the cubic speed below stall
     between two nodes (decelerate early, accelerate late): a plan the aircraft cannot fly,
     which the simulator and the bridge then clip.
     """
-    n = (len(grid_x) - 1) // 2
-    rows = [grid_x[2 * i + 1][V] for i in range(n)]
+    n = len(midpoints)
+    rows = [x_c[V] for x_c in midpoints]
     return rows, np.full(n, lim.speed_min_m_s), np.full(n, lim.speed_max_m_s)
 
 
@@ -219,12 +255,14 @@ class Planner:
         cam = Camera(width_px=k[10], height_px=k[11], focal_px=k[12])
         sur = Surrogate(max_sharpness=k[13], clip_sharpness=k[14], team_sharpness=k[15], depth_eps_m2=k[16], guide=k[17])
 
-        defects, grid_x, grid_u = transcribe(X, U, wind, seg)
+        m = cfg.samples_per_segment
+        tr = transcribe(X, U, wind, seg, m)
+        defects = tr.defects
 
-        quad = simpson_weights(n, 1.0)
+        quad = simpson_weights(n, 1.0, m)
         cost = 0
-        for g, (x, u) in enumerate(zip(grid_x, grid_u)):
-            offset_s = 0.5 * g * seg
+        for g, (x, u) in enumerate(zip(tr.grid_x, tr.grid_u)):
+            offset_s = g * seg / m
             stage = w.accel * (u[ACC] / a_max) ** 2 + w.bank * (u[BANK] / bank_max) ** 2
             for j in range(cfg.n_targets):
                 tgt = tracks[0:2, j] + tracks[2:4, j] * offset_s
@@ -234,18 +272,19 @@ class Planner:
                 own = clipped + sur.guide * off_axis
                 team_peers = peers[g, j]
                 stage += w.view * smooth_min([own, team_peers], sur.team_sharpness)
-                # smooth "in view" indicators (logistic in 1 - J): the parabolic J itself is
-                # almost 1 near the image edge, where the target still counts. The weight is
-                # zero with fewer than two peers: there the team minimum already staggers.
-                in_view = lambda j: 1.0 / (1.0 + ca.exp(-10.0 * (1.0 - j)))  # noqa: E731
-                stage += w.overlap * in_view(clipped) * in_view(team_peers)
+                # Zero weight with fewer than two peers: the team minimum already staggers.
+                # The peers' soft minimum reads ln(slots)/k below 1 when nobody sees the
+                # target (0.12 of the indicator for two slots): a small charge for watching
+                # alone that, measured over eight three-UAV starts, lowered the overlap
+                # further than the hard minimum did (benchmarks/overlap.py).
+                stage += w.overlap * in_view_indicator(clipped) * in_view_indicator(team_peers)
             cost += quad[g] * seg * stage
 
         dec = ca.veccat(X_free, U)
         par = ca.veccat(x0, tracks, wind, peers, k)
         rows, self.lbg, self.ubg = list(defects), np.zeros(NX * n), np.zeros(NX * n)
         if cfg.midpoint_speed_limits:
-            mid, lo, hi = midpoint_speed_limits(grid_x, cfg.limits)
+            mid, lo, hi = midpoint_speed_limits(tr.midpoints, cfg.limits)
             rows += mid
             self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}

@@ -59,6 +59,7 @@ class PlannerSettings:
     max_wall_s: float = 1.0
     max_iter: int = 100
     midpoint_speed_limits: bool = False
+    samples_per_segment: int = 2
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
 
@@ -99,6 +100,7 @@ class Scenario:
             max_iter=p.max_iter,
             max_wall_s=p.max_wall_s,
             midpoint_speed_limits=p.midpoint_speed_limits,
+            samples_per_segment=p.samples_per_segment,
         )
 
     def with_scheme(self, scheme: str) -> Scenario:
@@ -295,12 +297,15 @@ def _planner(t: _Table) -> PlannerSettings:
         max_wall_s=t.num("max_wall_s", d.max_wall_s, _within(0.001, 60.0)),
         max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
         midpoint_speed_limits=t.boolean("midpoint_speed_limits", d.midpoint_speed_limits),
+        samples_per_segment=t.integer("samples_per_segment", d.samples_per_segment, 2, 16),
         weights=_weights(t.table("weights")),
         surrogate=_surrogate(t.table("surrogate")),
     )
     t.done()
     if p.replan_s >= p.horizon_s:
         raise t.error("replan_s", f"must be shorter than horizon_s ({p.horizon_s:g})")
+    if p.samples_per_segment % 2:
+        raise t.error("samples_per_segment", f"must be even (Simpson's rule), got {p.samples_per_segment}")
     return p
 
 

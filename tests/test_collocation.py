@@ -49,12 +49,32 @@ def test_defect_is_zero_for_straight_unaccelerated_flight():
     assert np.max(np.abs(segment_defect(rhs, x0, x1, u, u, 2.0))) < 1e-9
 
 
-def test_simpson_weights_integrate_cubics_exactly():
+@pytest.mark.parametrize("samples", [2, 4, 6])
+def test_simpson_weights_integrate_cubics_exactly(samples):
     n, T = 5, 0.7
-    w = simpson_weights(n, T)
-    t = np.linspace(0.0, n * T, 2 * n + 1)
+    w = simpson_weights(n, T, samples)
+    t = np.linspace(0.0, n * T, samples * n + 1)
     for f, exact in ((lambda s: s**3 - 2 * s, (n * T) ** 4 / 4 - (n * T) ** 2), (lambda s: np.ones_like(s), n * T)):
         assert w @ f(t) == pytest.approx(exact)
+
+
+def test_finer_quadrature_integrates_a_narrow_pulse_better():
+    """The reason for more samples: a 1 s camera pass is mostly missed by 1 s spacing."""
+    n, T = 10, 2.0
+    pulse = lambda s: np.exp(-(((s - 7.3) / 0.4) ** 2))  # noqa: E731
+    exact = 0.4 * np.sqrt(np.pi)
+    errors = []
+    for samples in (2, 4, 8):
+        t = np.linspace(0.0, n * T, samples * n + 1)
+        errors.append(abs(simpson_weights(n, T, samples) @ pulse(t) - exact))
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 0.01 * exact
+
+
+@pytest.mark.parametrize("samples", [0, 1, 3])
+def test_simpson_weights_refuse_odd_sample_counts(samples):
+    with pytest.raises(ValueError, match="even"):
+        simpson_weights(3, 1.0, samples)
 
 
 def test_hermite_interpolates_ends_and_slopes():

@@ -2,12 +2,13 @@
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from agents.collocation import segment_defect
 from agents.plan import Plan, TargetTrack
-from agents.planner import Planner, PlannerConfig
+from agents.planner import Planner, PlannerConfig, transcribe
 from agents.runtime import PlanningAgent
 from cloverleaf.models import aircraft_rhs, target_in_view_cost
 
@@ -125,3 +126,20 @@ def test_midpoint_speed_limits_keep_the_plan_above_stall():
     assert _midpoint_speeds(res_loose.plan).min() < stall - 0.05  # the defect this option exists for
     assert _midpoint_speeds(res.plan).min() >= stall - 1e-4
     assert len(strict.lbg) == len(loose.lbg) + strict.cfg.n_segments
+
+
+def test_fine_quadrature_grid_is_the_plan_peers_reconstruct():
+    """With 4 samples per segment the NLP integrates on the same cubic a peer samples."""
+    cfg = PlannerConfig(n_peer_slots=2, samples_per_segment=4)
+    fine = Planner(cfg)
+    res = fine.solve(np.array([-300.0, 100.0, 20.0, 0.5]), 0.0, STATIONARY, np.zeros(2))
+    assert res.success, res.status
+    assert fine.peer_profile(0.0, [res.plan], STATIONARY).shape == (4 * cfg.n_segments + 1, 1)
+    X, U = ca.SX.sym("X", 4, cfg.n_nodes), ca.SX.sym("U", 2, cfg.n_nodes)
+    tr = transcribe(X, U, ca.DM.zeros(2), cfg.seg_s, cfg.samples_per_segment)
+    grid = ca.Function("grid", [X, U], [ca.horzcat(*tr.grid_x), ca.horzcat(*tr.grid_u)])
+    gx, gu = (np.asarray(a) for a in grid(res.plan.states.T, res.plan.controls.T))
+    x, u = res.plan.sample(cfg.grid_offsets_s())
+    np.testing.assert_allclose(gx, x, atol=1e-9)
+    np.testing.assert_allclose(gu, u, atol=1e-12)
+    assert len(tr.midpoints) == len(tr.defects) == cfg.n_segments

@@ -48,4 +48,4 @@ def test_central_closed_loop_and_report_round_trip(scenario_dir, tmp_path):
 def test_three_uavs_cover_a_stationary_target(scenario_dir):
     out = summarize(run_closed_loop(load_scenario(scenario_dir / "three_uav.toml")))
     assert out["coverage"] >= 0.99
-    assert out["overlap"] <= 0.25  # the issue asks <= 0.10; today ~0.13 (see README)
+    assert out["overlap"] <= 0.10

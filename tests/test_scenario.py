@@ -67,6 +67,8 @@ def test_base_parses():
         (BASE.replace('id = "uav1"', 'id = "uav1"\nlimits = { bank_max_deg = 80 }'), "vehicles[0].limits.bank_max_deg", "within"),
         (BASE.replace("speed_m_s = 20.0", "speed_m_s = nan"), "vehicles[0].initial.speed_m_s", "finite"),
         (BASE + "[planner]\nmidpoint_speed_limits = 1\n", "planner.midpoint_speed_limits", "true or false"),
+        (BASE + "[planner]\nsamples_per_segment = 3\n", "planner.samples_per_segment", "must be even"),
+        (BASE + "[planner]\nsamples_per_segment = 40\n", "planner.samples_per_segment", "within"),
     ],
 )
 def test_bad_file_names_field_and_problem(text, field, problem):
