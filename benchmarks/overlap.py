@@ -61,6 +61,8 @@ def main() -> int:
     ap.add_argument("--angles", default=",".join(str(a) for a in ANGLES_DEG), help="start rotations, degrees")
     ap.add_argument("--scheme", default="sequential", choices=("sequential", "consensus"))
     ap.add_argument("--workers", type=int, default=2, help="runs in parallel (solve times then share the cores)")
+    ap.add_argument("--floor", type=float, default=FLOOR_COVERAGE, help="coverage a run must reach")
+    ap.add_argument("--ceiling", type=float, default=CEILING_OVERLAP, help="overlap a run must stay under")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     angles = [float(a) for a in args.angles.split(",")]
@@ -71,7 +73,7 @@ def main() -> int:
     print(f"{Path(args.scenario).stem} ({args.scheme}), one row per start rotation")
     print(f"{'angle':>6}{'coverage':>10}{'overlap':>9}{'failed':>8}  both met")
     for r in rows:
-        met = r["coverage"] >= FLOOR_COVERAGE and r["overlap"] <= CEILING_OVERLAP
+        met = r["coverage"] >= args.floor and r["overlap"] <= args.ceiling
         r["both_met"] = met
         print(f"{r['angle_deg']:>6g}{r['coverage']:>10.3f}{r['overlap']:>9.3f}{r['failed_solves']:>8}  {'yes' if met else 'no'}")
     cov = [r["coverage"] for r in rows]
@@ -80,12 +82,12 @@ def main() -> int:
         "scenario": Path(args.scenario).stem, "scheme": args.scheme,
         "coverage": {"mean": sum(cov) / len(cov), "min": min(cov)},
         "overlap": {"mean": sum(ovl) / len(ovl), "max": max(ovl)},
-        "both_met": sum(r["both_met"] for r in rows), "runs": len(rows),
+        "floor": args.floor, "ceiling": args.ceiling, "both_met": sum(r["both_met"] for r in rows), "runs": len(rows),
         "failed_solves": sum(r["failed_solves"] for r in rows), "rows": rows,
     }
     print(f"mean coverage {summary['coverage']['mean']:.3f} (worst {summary['coverage']['min']:.3f}), "
           f"mean overlap {summary['overlap']['mean']:.3f} (worst {summary['overlap']['max']:.3f}); "
-          f"coverage >= {FLOOR_COVERAGE} and overlap <= {CEILING_OVERLAP} in {summary['both_met']} of {len(rows)} runs")
+          f"coverage >= {args.floor} and overlap <= {args.ceiling} in {summary['both_met']} of {len(rows)} runs")
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
     return 0

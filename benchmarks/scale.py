@@ -5,6 +5,12 @@ the distributed schemes (sequential, consensus) and the centralised joint NLP (c
 each flown in closed loop in one process; for the distributed schemes also the lockstep
 `cloverleaf launch` (one OS process per agent) for wall seconds per simulated second.
 
+Per-agent solve times are not taken from the closed-loop runs: this machine's speed drifts
+by tens of per cent within minutes, which would show up as growth with N. Every agent's
+recorded NLPs are solved again afterwards, interleaved across all team sizes and schemes
+(each agent's own problems in order, so its warm starts are the ones it had), and the
+medians come from those re-solves. The central scheme's joint solve is timed in its run.
+
     python benchmarks/scale.py [--json FILE] [--plot FILE.png] [--sizes 1,2,4,8] [--no-launch]
 """
 
@@ -18,10 +24,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from agents.planner import Planner  # noqa: E402
+from agents.runtime import PlanningAgent  # noqa: E402
 from cloverleaf.scenario import load_scenario  # noqa: E402
 from sim.closed_loop import run_closed_loop  # noqa: E402
 from sim.summary import summarize  # noqa: E402
@@ -40,6 +50,35 @@ def launch_wall(name: str, scheme: str) -> float:
     return total / out["duration_s"]
 
 
+class RecordingAgent(PlanningAgent):
+    """A planning agent that keeps every problem it solved, to solve it again later."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.problems = []
+
+    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=()):
+        self.problems.append((x0.copy(), t0_s, list(tracks), wind_ne.copy(), list(peer_plans), self.last_good))
+        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans)
+
+
+def resolve_interleaved(recorded: list[list[tuple]]) -> list[dict]:
+    """Solve every recorded agent's problems again, round-robin over all agents of all rows.
+
+    `recorded[r]` is row r's list of (planner config, problems); returns per row the solve
+    times (ms) and iteration counts."""
+    jobs = [(r, Planner(cfg), problems) for r, agents in enumerate(recorded) for cfg, problems in agents]
+    out = [{"ms": [], "iterations": []} for _ in recorded]
+    for k in range(max((len(p) for _, _, p in jobs), default=0)):
+        for r, planner, problems in jobs:
+            if k < len(problems):
+                x0, t0, tracks, wind, peers, warm = problems[k]
+                res = planner.solve(x0, t0, tracks, wind, peers, warm)
+                out[r]["ms"].append(res.solve_time_s * 1e3)
+                out[r]["iterations"].append(res.iterations)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", metavar="FILE")
@@ -47,32 +86,48 @@ def main() -> int:
     ap.add_argument("--sizes", default="1,2,4,8")
     ap.add_argument("--no-launch", action="store_true", help="skip the multi-process launches")
     args = ap.parse_args()
-    rows = []
+    rows, recorded = [], []
     for n in (int(s) for s in args.sizes.split(",")):
         name = SCENARIOS[n]
         for scheme in ("sequential", "consensus", "central"):
             if scheme != "sequential" and n == 1:
                 continue  # one aircraft: every scheme is the same single NLP
             scenario = load_scenario(ROOT / "scenarios" / f"{name}.toml").with_scheme(scheme)
+            agents: dict[str, RecordingAgent] = {}
+
+            def factory(vid, cfg, replan_s):
+                agents[vid] = RecordingAgent(vid, cfg, replan_s)
+                return agents[vid]
+
             t0 = time.perf_counter()
-            out = summarize(run_closed_loop(scenario))
+            out = summarize(run_closed_loop(scenario, agent_factory=factory))
             run_wall = time.perf_counter() - t0
+            recorded.append([(a.cfg, a.problems) for a in agents.values()])
             wall = None
             if scheme != "central" and not args.no_launch:
                 wall = launch_wall(name, scheme)
             row = {"n": n, "scheme": scheme, "scenario": name, "solve_ms_median": out["solve_ms"]["median"],
-                   "solve_ms_p95": out["solve_ms"]["p95"], "coverage": out["coverage"], "overlap": out["overlap"],
+                   "solve_ms_p95": out["solve_ms"]["p95"], "closed_loop_solve_ms_median": out["solve_ms"]["median"],
+                   "coverage": out["coverage"], "overlap": out["overlap"],
                    "failed_solves": out["failed_solves"], "wall_per_sim_s": wall,
                    "run_wall_per_sim_s": run_wall / scenario.duration_s}
             rows.append(row)
-            print(f"N={n} {scheme:<10} solve median {row['solve_ms_median']:8.2f} ms  p95 {row['solve_ms_p95']:8.2f} ms"
+            print(f"N={n} {scheme:<10} closed-loop solve median {row['solve_ms_median']:8.2f} ms"
                   f"  coverage {row['coverage']:.3f}  overlap {row['overlap']:.3f}  failed {row['failed_solves']}"
                   f"  launch wall/sim {wall if wall is None else round(wall, 3)}", flush=True)
+    print("solving the recorded per-agent NLPs again, interleaved ...", flush=True)
+    for row, again in zip(rows, resolve_interleaved(recorded)):
+        if row["scheme"] == "central":
+            continue
+        ms, its = again["ms"], again["iterations"]
+        row.update(solve_ms_median=float(np.median(ms)), solve_ms_p95=float(np.percentile(ms, 95)),
+                   iterations_median=float(np.median(its)), ms_per_iteration=float(np.sum(ms) / max(np.sum(its), 1)))
     print()
-    print(f"{'N':>3} {'scheme':<11}{'med ms':>9}{'p95 ms':>9}{'coverage':>10}{'overlap':>9}{'wall/sim s':>11}")
+    print(f"{'N':>3} {'scheme':<11}{'med ms':>9}{'p95 ms':>9}{'med it':>7}{'ms/it':>7}{'coverage':>10}{'overlap':>9}{'wall/sim s':>11}")
     for r in rows:
         w = "—" if r["wall_per_sim_s"] is None else f"{r['wall_per_sim_s']:.3f}"
-        print(f"{r['n']:>3} {r['scheme']:<11}{r['solve_ms_median']:>9.2f}{r['solve_ms_p95']:>9.2f}"
+        it = f"{r['iterations_median']:>7.0f}{r['ms_per_iteration']:>7.3f}" if "iterations_median" in r else f"{'—':>7}{'—':>7}"
+        print(f"{r['n']:>3} {r['scheme']:<11}{r['solve_ms_median']:>9.2f}{r['solve_ms_p95']:>9.2f}{it}"
               f"{r['coverage']:>10.3f}{r['overlap']:>9.3f}{w:>11}")
 
     def med(scheme: str, n: int) -> float | None:
@@ -86,7 +141,12 @@ def main() -> int:
         a, b = med(scheme, 2), med(scheme, 8)
         if a and b:
             growth[scheme] = b / a
-            print(f"{scheme}: median solve grows {b / a:.2f}x from N=2 to N=8")
+            line = f"{scheme}: median solve grows {b / a:.2f}x from N=2 to N=8"
+            r2, r8 = (next(r for r in rows if r["scheme"] == scheme and r["n"] == n) for n in (2, 8))
+            if "iterations_median" in r2:
+                line += (f" (median iterations {r2['iterations_median']:.0f} -> {r8['iterations_median']:.0f},"
+                         f" time per iteration {r8['ms_per_iteration'] / r2['ms_per_iteration']:.2f}x)")
+            print(line)
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "growth_2_to_8": growth}, indent=2) + "\n")
     if args.plot:
