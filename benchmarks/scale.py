@@ -31,8 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.planner import Planner  # noqa: E402
-from agents.runtime import PlanningAgent  # noqa: E402
 from cloverleaf.scenario import load_scenario  # noqa: E402
+from recording import RecordingAgent  # noqa: E402  (benchmarks/recording.py)
 from sim.closed_loop import run_closed_loop  # noqa: E402
 from sim.summary import summarize  # noqa: E402
 
@@ -48,18 +48,6 @@ def launch_wall(name: str, scheme: str) -> float:
         total = time.perf_counter() - t0
         out = json.loads(js.read_text())
     return total / out["duration_s"]
-
-
-class RecordingAgent(PlanningAgent):
-    """A planning agent that keeps every problem it solved, to solve it again later."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.problems = []
-
-    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=()):
-        self.problems.append((x0.copy(), t0_s, list(tracks), wind_ne.copy(), list(peer_plans), self.last_good))
-        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans)
 
 
 def resolve_interleaved(recorded: list[list[tuple]]) -> list[dict]:

@@ -30,21 +30,11 @@ from scipy.optimize import minimize  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.planner import Planner  # noqa: E402
-from agents.runtime import PlanningAgent  # noqa: E402
 from cloverleaf.scenario import load_scenario  # noqa: E402
+from recording import RecordingAgent  # noqa: E402  (benchmarks/recording.py)
 from sim.closed_loop import run_closed_loop  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class RecordingAgent(PlanningAgent):
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.problems = []
-
-    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=()):
-        self.problems.append((x0.copy(), t0_s, list(tracks), wind_ne.copy(), list(peer_plans), self.last_good))
-        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans)
 
 
 def record(case: str):
