@@ -6,7 +6,9 @@ telemetry into the planner's NED state, and flies plans the way ArduPlane accept
 GUIDED: hold altitude with DO_REPOSITION, stream the plan's bank with SET_ATTITUDE_TARGET
 (roll only, type_mask 0xC6) — one command for every ATTITUDE report, i.e. at the
 telemetry rate (10 Hz) — and its airspeed with DO_CHANGE_SPEED. A silent link (no
-heartbeat for 3 s) and every rejected command are reported in `status_note` and the log.
+heartbeat for 3 s) and every rejected command are reported in `health` and the log.
+It implements `agents.link.VehicleLink`: `loiter` and `release` stop the roll stream,
+so GUIDED circles the guided point (over the target) on its own.
 """
 
 from __future__ import annotations
@@ -20,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink import mavutil
 
-from agents.plan import Plan
-from cloverleaf.models import BANK, V
-from cloverleaf.mavunits import cm_s_to_m_s, global_e7_to_ned, roll_to_quaternion, wind_from_mavlink
-from protocol.messages import StateMsg
+from agents.link import LinkContext, LinkHealth
+from kernel.models import BANK, V
+from kernel.plan import Plan, VehicleState
+from kernel.units import cm_s_to_m_s, global_e7_to_ned, ned_to_global_e7, roll_to_quaternion, wind_from_mavlink
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +33,7 @@ M = mavutil.mavlink
 GUIDED = 15
 ROLL_ONLY_MASK = 0xC6
 LINK_TIMEOUT_S = 3.0
+HOLD_MOVE_M = 100.0  # re-send the guided point only when the hold point moved this far
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,8 +63,8 @@ class MavlinkBridge:
         self._att = None
         self._hud = None
         self._wind = (0.0, 0.0)
-        self._state: StateMsg | None = None
-        self._seq = 0
+        self._state: VehicleState | None = None
+        self._held_at: tuple[float, float] | None = None
         self._last_heartbeat = 0.0
         self._last_speed_cmd: tuple[float, float] | None = None  # (t_s, m/s)
         self.mode: int | None = None
@@ -105,8 +108,6 @@ class MavlinkBridge:
     def hold_position(self, north_m: float, east_m: float) -> None:
         """DO_REPOSITION to a point at the configured altitude (what GUIDED loiters at
         whenever the roll stream stops)."""
-        from cloverleaf.mavunits import ned_to_global_e7
-
         lat, lon = ned_to_global_e7(north_m, east_m, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
         self.commands_sent += 1
         self._send("command_int_send", self.target_system, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
@@ -172,20 +173,45 @@ class MavlinkBridge:
             airspeed = float(self._hud.airspeed)
         else:
             airspeed = math.hypot(cm_s_to_m_s(gpi.vx) - wn, cm_s_to_m_s(gpi.vy) - we)
-        self._seq += 1
-        self._state = StateMsg(sender="bridge", seq=self._seq, t_s=gpi.time_boot_ms / 1000.0,
-                               vehicle=self.cfg.vehicle_id, state=np.array([north, east, airspeed, att.yaw]),
-                               bank_rad=float(att.roll), wind_ne_m_s=(wn, we))
+        self._state = VehicleState(gpi.time_boot_ms / 1000.0, np.array([north, east, airspeed, att.yaw]),
+                                   float(att.roll), (wn, we))
 
-    def latest_state(self) -> StateMsg | None:
+    # -- the vehicle link (agents.link.VehicleLink) ---------------------------------
+    def state(self) -> VehicleState | None:
         return self._state
 
-    # -- commands from the plan -----------------------------------------------------
-    def fly(self, plan: Plan) -> None:
+    def health(self) -> LinkHealth:
+        return LinkHealth(engaged=self.mode == GUIDED and not self.link_lost, note=self.status_note())
+
+    def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         self._plan = plan
         att = self._att
         if att is not None:
             self._command_for(att.time_boot_ms / 1000.0, att.time_boot_ms)
+        self._hold_over(hold_ne_m)
+
+    def loiter(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
+        """Stop the roll stream: 3 s after the last SET_ATTITUDE_TARGET, GUIDED circles the
+        guided point, which is kept over `hold_ne_m`."""
+        if self._plan is not None:
+            log.warning("%s: safe loiter: roll stream stopped, the autopilot circles its guided point",
+                        self.cfg.vehicle_id)
+        self._plan = None
+        self._hold_over(hold_ne_m)
+
+    def release(self) -> None:
+        self._plan = None
+
+    def _hold_over(self, hold_ne_m: tuple[float, float] | None) -> None:
+        """Keep the autopilot's guided point over `hold_ne_m`: where it loiters whenever
+        the roll stream stops."""
+        if hold_ne_m is None:
+            return
+        if self._held_at is None or math.dist(self._held_at, hold_ne_m) > HOLD_MOVE_M:
+            self.hold_position(*hold_ne_m)
+            self._held_at = hold_ne_m
+
+    # -- commands from the plan -----------------------------------------------------
 
     def _command_for(self, t_s: float, time_boot_ms: int) -> None:
         plan = self._plan
@@ -213,6 +239,7 @@ class MavlinkBridge:
         return "; ".join(parts)
 
     def close(self) -> None:
+        self.release()
         self._stop.set()
         if self._reader:
             self._reader.join(timeout=2)
@@ -220,3 +247,20 @@ class MavlinkBridge:
             self.conn.close()
         except Exception:
             pass
+
+
+def open_link(ctx: LinkContext) -> MavlinkBridge:
+    """The bridge for `ctx.address` (a pymavlink connection string), started: it has seen
+    the autopilot's heartbeat and asked for its streams."""
+    if not ctx.address:
+        raise ValueError("the mavlink link needs a connection string (e.g. udpout:127.0.0.1:14561)")
+    bridge = MavlinkBridge(BridgeConfig(connection=ctx.address, vehicle_id=ctx.vehicle_id,
+                                        home_lat_deg=ctx.home_lat_deg, home_lon_deg=ctx.home_lon_deg,
+                                        alt_m=ctx.alt_m, speed_min_m_s=ctx.limits.speed_min_m_s,
+                                        speed_max_m_s=ctx.limits.speed_max_m_s))
+    try:
+        bridge.start()
+    except BaseException:
+        bridge.close()
+        raise
+    return bridge

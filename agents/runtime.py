@@ -7,25 +7,17 @@ call `replan` with the current state and whatever peer plans they hold.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
-from agents.plan import Plan, TargetTrack
-from agents.planner import Planner, PlannerConfig, PlanResult
+from kernel.models import V, rk4_step
+from kernel.plan import Plan, TargetTrack
+from agents.planner import Planner, PlanResult
+from kernel.config import PlannerConfig
+from kernel.stats import SolveStats
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class SolveStats:
-    solve_times_s: list[float] = field(default_factory=list)
-    iterations: list[int] = field(default_factory=list)
-    replans: int = 0
-    failed_solves: int = 0
-    fallbacks: int = 0
-    safe_loiters: int = 0
 
 
 class PlanningAgent:
@@ -86,8 +78,6 @@ def loiter_plan(x0: np.ndarray, t0_s: float, offsets_s: np.ndarray, wind_ne: np.
     """A steady turn at the slowest speed from the current state: flyable by any autopilot,
     never leaves the area. (Through MAVLink the bridge also stops its roll stream, so the
     autopilot loiters over the guided point above the target.)"""
-    from cloverleaf.models import V, rk4_step
-
     speed = max(cfg.limits.speed_min_m_s * 1.1, min(float(x0[V]), cfg.limits.speed_max_m_s))
     x = np.array([x0[0], x0[1], speed, x0[3]], dtype=float)
     u = np.array([0.0, min(bank_rad, cfg.limits.bank_max_rad)])

@@ -23,8 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cloverleaf.scenario import Scenario, load_scenario  # noqa: E402
-from sim.closed_loop import run_closed_loop  # noqa: E402
+from kernel.scenario import Scenario, load_scenario  # noqa: E402
+from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
 from sim.summary import summarize  # noqa: E402
 
 ANGLES_DEG = (0, 20, 45, 70, 100, 140, 200, 260)

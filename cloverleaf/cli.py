@@ -7,13 +7,13 @@ typed configuration, so the same behaviour is reachable from Python and from tes
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
-from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
-from cloverleaf.scenario import SCHEMES, ScenarioError, load_scenario
+from coordinator import scheme_names
+from cloverleaf.commands import cmd_agent, cmd_certs, cmd_launch, cmd_report, cmd_router, cmd_run, cmd_sim
+from kernel.scenario import ScenarioError
 
 log = logging.getLogger("cloverleaf")
 
@@ -27,35 +27,6 @@ def _setup_logging(level: str) -> None:
     )
 
 
-def format_summary(summary: dict[str, Any]) -> str:
-    """A human-readable table of the SPEC §7 figures."""
-
-    def f(v: Any, fmt: str = ".3f") -> str:
-        return "—" if v is None else format(v, fmt)
-
-    sm = summary["solve_ms"]
-    lines = [
-        f"scenario {summary['scenario']}  scheme {summary['scheme']}  {summary['duration_s']:g} s simulated"
-        f" in {summary['wall_s']:.1f} s wall",
-        f"  coverage {f(summary['coverage'])}   overlap {f(summary['overlap'])}   first sight "
-        f"{f(summary['first_sight_s'], '.1f')} s   max range {f(summary['max_range_m'], '.0f')} m",
-        f"  replans {summary['replans']}   failed solves {summary['failed_solves']}   fallbacks "
-        f"{summary.get('fallbacks', 0)}   solve ms median {f(sm['median'], '.2f')} p95 {f(sm['p95'], '.2f')}"
-        f" max {f(sm['max'], '.2f')}",
-        f"  {'vehicle':<10}{'coverage':>10}{'first s':>9}{'max m':>8}{'replans':>9}{'failed':>8}{'med ms':>8}",
-    ]
-    for vid, pv in summary["per_vehicle"].items():
-        lines.append(
-            f"  {vid:<10}{f(pv['coverage']):>10}{f(pv['first_sight_s'], '.1f'):>9}"
-            f"{f(pv['max_range_m'], '.0f'):>8}{pv['replans']:>9}{pv['failed_solves']:>8}"
-            f"{f(pv['solve_ms']['median'], '.2f'):>8}"
-        )
-    if "window" in summary:
-        w = summary["window"]
-        lines.append(f"  window {w['from_s']:g}–{w['to_s']:g} s: coverage {w['coverage']:.3f} overlap {w['overlap']:.3f}")
-    return "\n".join(lines)
-
-
 def _window(text: str) -> tuple[float, float]:
     try:
         a, b = (float(x) for x in text.split(":"))
@@ -64,193 +35,6 @@ def _window(text: str) -> tuple[float, float]:
     if b <= a:
         raise argparse.ArgumentTypeError(f"window end must be after its start, got {text!r}")
     return a, b
-
-
-def cmd_run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from sim.closed_loop import run_closed_loop, summarize
-
-    scenario = load_scenario(args.scenario)
-    if args.scheme:
-        scenario = scenario.with_scheme(args.scheme)
-    log.info("running %s: %d vehicle(s), %g s, scheme %s", scenario.name, len(scenario.vehicles),
-             scenario.duration_s, scenario.planner.scheme)
-    with tqdm(total=scenario.duration_s, unit="sim s", disable=args.quiet, file=sys.stderr,
-              bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:
-        record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n))
-    _write_outputs(args, record, summarize(record, window=args.window))
-    return 0
-
-
-def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
-    print(format_summary(summary))
-    if getattr(args, "report", None):
-        from sim.report import write_report
-
-        page = write_report(record, args.report, summary)
-        log.info("wrote report %s", page)
-    if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
-        log.info("wrote %s", args.json)
-    if args.plot:
-        from sim.plot import plot_run
-
-        plot_run(record, args.plot, summary=summary)
-        log.info("wrote %s", args.plot)
-
-
-def cmd_report(args: argparse.Namespace) -> int:
-    from sim.record import load_record
-    from sim.report import write_report
-    from sim.summary import summarize
-
-    path = Path(args.run)
-    if path.is_dir():
-        path = path / "record.json"
-    if not path.exists():
-        print(f"cloverleaf report: no run record at {path} (write one with --report DIR)", file=sys.stderr)
-        return 2
-    record = load_record(path)
-    out = Path(args.out) if args.out else path.parent
-    page = write_report(record, out, summarize(record, window=args.window))
-    print(page)
-    return 0
-
-
-def _mesh(args: argparse.Namespace, scenario_name: str, mode: str, name: str = "sim") -> Any:
-    from cloverleaf.processes import MeshOptions
-
-    tls = getattr(args, "tls", None)
-    return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
-                       connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
-                       lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name)
-
-
-def _default_endpoint(args: argparse.Namespace) -> str:
-    return ("tls" if getattr(args, "tls", None) else "tcp") + "/127.0.0.1:7447"
-
-
-def cmd_certs(args: argparse.Namespace) -> int:
-    from cloverleaf.certs import make_mission_certs
-
-    agents = [a for a in args.agents.split(",") if a]
-    out = make_mission_certs(args.dir, ["sim", "router", *agents], tuple(args.hosts.split(",")))
-    print(f"wrote a test CA and certificates for sim, router, {', '.join(agents)} to {out}")
-    return 0
-
-
-def _late(text: str) -> tuple[str, float]:
-    agent, _, when = text.partition("@")
-    try:
-        return agent, float(when or 0.0)
-    except ValueError:
-        raise ScenarioError(f"--late: expected AGENT@SECONDS, got {text!r}") from None
-
-
-def cmd_sim(args: argparse.Namespace) -> int:
-    from cloverleaf.processes import serve_sim
-    from sim.node import SimConfig
-
-    scenario = load_scenario(args.scenario)
-    if args.scheme:
-        scenario = scenario.with_scheme(args.scheme)
-    mesh = _mesh(args, scenario.name, "router", "sim")
-    if not mesh.listen and not mesh.zenoh_config:
-        mesh = type(mesh)(**{**mesh.__dict__, "listen": (_default_endpoint(args),)})
-    ports = tuple(int(p) for p in args.mavlink_ports.split(",")) if args.mavlink_ports else ()
-    if ports and len(ports) != len(scenario.vehicles):
-        raise ScenarioError(f"--mavlink-ports: {len(ports)} ports for {len(scenario.vehicles)} vehicles")
-    if args.mavlink and not ports:
-        ports = tuple(14560 + i for i in range(1, len(scenario.vehicles) + 1))
-    cfg = SimConfig(mission=mesh.mission, clock=args.clock, speed=args.speed, scheme=scenario.planner.scheme,
-                    consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=args.plan_timeout,
-                    ready_timeout_s=args.ready_timeout, wait_for_agents=not args.no_agents,
-                    link="mavlink" if (args.mavlink or ports) else "direct", mavlink_host=args.mavlink_host,
-                    mavlink_ports=ports, roll_tau_s=args.roll_tau, late=tuple(_late(x) for x in args.late),
-                    event_log=args.event_log)
-    return serve_sim(scenario, mesh, cfg, args.record, args.progress)
-
-
-def cmd_agent(args: argparse.Namespace) -> int:
-    from agents.node import AgentConfig
-    from cloverleaf.processes import serve_agent
-
-    scenario = load_scenario(args.scenario)
-    if args.scheme:
-        scenario = scenario.with_scheme(args.scheme)
-    scenario.vehicle(args.id)  # a clear error for an unknown id
-    # A client routes everything through its router (the simulator or `cloverleaf router`),
-    # which also enforces the TLS access rules; `--mode peer` builds a router-less mesh.
-    mesh = _mesh(args, scenario.name, "client", args.id)
-    if not mesh.connect and not mesh.zenoh_config:
-        mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
-    ps = scenario.planner
-    bridge_cfg = None
-    if args.mavlink:
-        from agents.mavlink_bridge import BridgeConfig
-
-        v = scenario.vehicle(args.id)
-        bridge_cfg = BridgeConfig(connection=args.mavlink, vehicle_id=args.id, home_lat_deg=scenario.home_lat_deg,
-                                  home_lon_deg=scenario.home_lon_deg, alt_m=v.alt_m,
-                                  speed_min_m_s=v.limits.speed_min_m_s, speed_max_m_s=v.limits.speed_max_m_s)
-    cfg = AgentConfig(vehicle_id=args.id, mission=mesh.mission, team=tuple(v.id for v in scenario.vehicles),
-                      planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
-                      consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait,
-                      stale_after_s=args.stale_after, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay,
-                      event_log=args.event_log, targets=tuple(t.id for t in scenario.targets))
-    return serve_agent(cfg, mesh, bridge_cfg)
-
-
-def cmd_router(args: argparse.Namespace) -> int:
-    from cloverleaf.processes import MeshOptions, serve_router
-
-    listen = tuple(args.listen) or (() if args.zenoh_config else (_default_endpoint(args),))
-    mesh = MeshOptions(mission="router", mode="router", connect=tuple(args.connect), listen=listen,
-                       zenoh_config=args.zenoh_config, tls_dir=args.tls, tls_name="router")
-    return serve_router(mesh)
-
-
-def cmd_launch(args: argparse.Namespace) -> int:
-    from cloverleaf.launch import LaunchConfig, LaunchError, launch
-    from sim.summary import summarize
-
-    from cloverleaf.launch import Fault
-
-    faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
-    cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
-                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
-                       faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir,
-                       tls_dir=args.tls)
-    try:
-        record, failures = launch(cfg)
-    except LaunchError as exc:
-        print(f"cloverleaf launch: {exc}", file=sys.stderr)
-        return 1
-    summary = summarize(record, window=args.window)
-    extra = dict(record.extra)
-    summary["membership"] = membership_summary(extra.pop("membership_observed", []), record.extra.get("faults", []),
-                                               record.scenario.duration_s)
-    summary["mesh"] = {**extra, "failures": failures}
-    _write_outputs(args, record, summary)
-    for who, why in failures.items():
-        print(f"cloverleaf launch: {who} {why}", file=sys.stderr)
-    return 1 if failures else 0
-
-
-def membership_summary(observed: list[dict], faults: list[dict], mission_end_s: float = float("inf")) -> list[dict]:
-    """[{t_s, agent, event, seen_by, after_s}]: each membership change each process saw;
-    after_s is measured from the injected fault (or None when none was injected)."""
-    out = []
-    for ev in observed:
-        event = "joined" if ev["alive"] else "left"
-        fault = next((f for f in faults if f["agent"] == ev["agent"] and (f["kind"] == "join") == ev["alive"]), None)
-        if fault is None and (ev["alive"] or ev["t_s"] >= mission_end_s - 1e-6):
-            continue  # the ordinary start and end of the mission
-        after = None if fault is None else round(ev["wall_s"] - fault["wall_s"], 3)
-        out.append({"t_s": round(fault["t_s"] if fault else ev["t_s"], 2), "agent": ev["agent"], "event": event,
-                    "seen_by": ev["observer"], "after_s": after})
-    return sorted(out, key=lambda e: (e["t_s"], e["agent"], e["seen_by"]))
 
 
 def _add_mesh_args(p: argparse.ArgumentParser) -> None:
@@ -270,7 +54,7 @@ def _add_clock_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep",
                    help="lockstep: the simulator waits for each cycle's plans (reproducible); "
                         "realtime: wall clock x --speed, plans take effect when they arrive")
-    p.add_argument("--scheme", choices=SCHEMES, help="override the scenario's coordination scheme")
+    p.add_argument("--scheme", choices=scheme_names(), help="override the scenario's coordination scheme")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -283,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="fly a scenario with every agent and the simulator in one process (lockstep)")
     run.add_argument("scenario", help="scenario TOML file (see scenarios/)")
-    run.add_argument("--scheme", choices=SCHEMES, help="override the scenario's coordination scheme")
+    run.add_argument("--scheme", choices=scheme_names(), help="override the scenario's coordination scheme")
     run.add_argument("--json", metavar="FILE", help="write the summary figures as JSON")
     run.add_argument("--plot", metavar="FILE.png", help="draw paths, footprints and the view timeline")
     run.add_argument("--window", type=_window, metavar="A:B", help="also report coverage over mission time A..B s")

@@ -23,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from cloverleaf.processes import PARENT_ENV
-from cloverleaf.eventlog import last_record
-from cloverleaf.scenario import ScenarioError, load_scenario
+from kernel.eventlog import last_record
+from coordinator import make_scheme, scheme_names
+from kernel.scenario import ScenarioError, load_scenario
 
 log = logging.getLogger(__name__)
 
@@ -97,12 +98,12 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     exited badly. Raises LaunchError if no record could be produced."""
     from sim.record import load_record
 
-    scenario = load_scenario(cfg.scenario)  # a bad file stops us before any process starts
+    scenario = load_scenario(cfg.scenario, scheme_names())  # a bad file stops us before any process starts
     if cfg.scheme:
-        scenario = scenario.with_scheme(cfg.scheme)
+        scenario = scenario.with_scheme(cfg.scheme, scheme_names())
     scheme = scenario.planner.scheme
-    if scheme == "central":
-        raise LaunchError("the central scheme is the one-process baseline: use `cloverleaf run --scheme central`")
+    if not make_scheme(scheme).distributed:
+        raise LaunchError(f"the {scheme} scheme needs every aircraft in one process: use `cloverleaf run --scheme {scheme}`")
     ids = [v.id for v in scenario.vehicles]
     for f in cfg.faults:
         if f.agent not in ids:

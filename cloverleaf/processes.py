@@ -7,6 +7,7 @@ with subprocess by the launcher, never forked after a session is open.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -14,9 +15,17 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
-from cloverleaf.scenario import Scenario
+from agents.link import LinkContext, VehicleLink
+from agents.links import open_link
+from agents.node import AgentConfig, AgentNode
+from kernel.scenario import Scenario
+from protocol.transport import Transport
+from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
+from sim.node import SimConfig, SimNode
+from sim.record import save_record
 
 log = logging.getLogger(__name__)
 
@@ -36,14 +45,9 @@ class MeshOptions:
     tls_dir: str | None = None  # certificates from `cloverleaf certs`
     tls_name: str | None = None  # this process's certificate (its common name)
 
-    def settings(self):  # -> ZenohSettings (imported lazily: only protocol.zenoh_transport imports zenoh)
-        from protocol.zenoh_transport import ZenohSettings, mission_acl
-
+    def settings(self) -> ZenohSettings:
         acl = None
         if self.tls_dir and self.mode == "router":
-            import json
-            from pathlib import Path
-
             names = json.loads((Path(self.tls_dir) / "names.json").read_text())
             acl = mission_acl([n for n in names if n not in ("sim", "router")])
         return ZenohSettings(mode=self.mode, connect=self.connect, listen=self.listen,
@@ -73,19 +77,15 @@ def on_shutdown(stop: Callable[[], None]) -> None:
         threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
-def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg, record_path: str | None, progress: bool) -> int:
-    from protocol.zenoh_transport import ZenohTransport
-    from sim.node import SimNode
-    from sim.record import save_record
-
+def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, progress: bool) -> int:
     transport = ZenohTransport(mesh.settings())
     try:
         node = SimNode(scenario, cfg, transport)
         on_shutdown(node.stop)
         for ep in mesh.listen:
             print(f"listening {ep}", flush=True)
-        for vid, mep in node.endpoints.items():
-            print(f"mavlink {vid} {mep.connection_string} system {mep.sysid}", flush=True)
+        for line in node.fleet.announce():
+            print(line, flush=True)
         print("ready", flush=True)
         report = (lambda t: print(f"progress {t:.1f}", flush=True)) if progress else None
         record = node.run(progress=report)
@@ -97,37 +97,30 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg, record_path: str | Non
         transport.close()
 
 
-def serve_agent(agent_cfg, mesh: MeshOptions, bridge_cfg=None) -> int:
-    from agents.node import AgentNode
-    from protocol.zenoh_transport import ZenohTransport
-
+def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str, link_ctx: Callable[[Transport], LinkContext]) -> int:
+    """One agent on the mesh, flying its vehicle through the link `link_name`
+    (`agents.links`); `link_ctx(transport)` says where the vehicle is."""
     transport = ZenohTransport(mesh.settings())
-    bridge = None
+    link: VehicleLink | None = None
     try:
-        if bridge_cfg is not None:
-            from agents.mavlink_bridge import MavlinkBridge
-
-            bridge = MavlinkBridge(bridge_cfg)
-            bridge.start()
-        node = AgentNode(agent_cfg, transport, link=bridge)
+        link = open_link(link_name, link_ctx(transport))
+        node = AgentNode(agent_cfg, transport, link)
         on_shutdown(node.stop)
-        log.info("%s: agent up (mission %s, %s, %s)", agent_cfg.vehicle_id, agent_cfg.mission,
-                 agent_cfg.scheme, agent_cfg.clock)
+        log.info("%s: agent up (mission %s, %s, %s, link %s)", agent_cfg.vehicle_id, agent_cfg.mission,
+                 agent_cfg.scheme, agent_cfg.clock, link_name)
         node.run()
         st = node.agent.stats
         log.info("%s: done after %d replans (%d failed, %d fallbacks), %d messages dropped",
                  agent_cfg.vehicle_id, st.replans, st.failed_solves, st.fallbacks, node.dropped)
         return 0
     finally:
-        if bridge is not None:
-            bridge.close()
+        if link is not None:
+            link.close()
         transport.close()
 
 
 def serve_router(mesh: MeshOptions) -> int:
     """A Zenoh router in a Python process: agents on several hosts meet through it."""
-    from protocol.zenoh_transport import ZenohTransport
-
     stop = threading.Event()
     transport = ZenohTransport(mesh.settings())
     try:

@@ -18,6 +18,7 @@ from typing import Any, Callable
 import msgpack
 import numpy as np
 
+from kernel.models import Camera
 from protocol.messages import AGENT_STATES, Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
 
 VERSION = 1
@@ -132,7 +133,7 @@ SCHEMA: dict[str, dict[str, Check]] = {
         "states": lambda n, v: _array(n, v, (None, 4)),
         "controls": lambda n, v: _array(n, v, (None, 2)),
         "wind_ne_m_s": _pair, "alt_m": _float,
-        "camera": lambda n, v: tuple(float(x) for x in _array(n, v, (3,))),
+        "camera": lambda n, v: tuple(float(x) for x in _array(n, v, (Camera.size(),))),
         "fallback": _bool,
     },
     "state": {

@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg
+
 _NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
@@ -47,3 +49,15 @@ class Keys:
     def last_segment(self, key: str) -> str:
         """The vehicle/agent/target name a concrete key ends with."""
         return key.rsplit("/", 1)[-1]
+
+    def for_message(self, msg: Message) -> str:
+        """The one key a message may travel on: each key carries one type and names its subject."""
+        if isinstance(msg, PlanMsg):
+            return self.plan(msg.sender)
+        if isinstance(msg, StateMsg):
+            return self.state(msg.vehicle)
+        if isinstance(msg, TargetMsg):
+            return self.target(msg.target)
+        if isinstance(msg, StatusMsg):
+            return self.status(msg.sender)
+        return self.tick()

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.plan import Plan, TargetTrack
-from cloverleaf.models import Camera
+from kernel.plan import Plan, TargetTrack, VehicleState
+from kernel.models import Camera
 
 AGENT_STATES = ("starting", "ready", "planning", "final", "stopping")
 
@@ -31,22 +31,20 @@ class PlanMsg:
     controls: np.ndarray  # (n, 2) accel_m_s2, bank_rad
     wind_ne_m_s: tuple[float, float]
     alt_m: float
-    camera: tuple[float, float, float]  # width_px, height_px, focal_px
+    camera: tuple[float, ...]  # Camera.pack(): width_px, height_px, focal_px
     fallback: bool = False
 
     def to_plan(self) -> Plan:
-        w, h, f = self.camera
         return Plan(self.t_nodes_s, self.states, self.controls, self.wind_ne_m_s, self.alt_m,
-                    Camera(width_px=w, height_px=h, focal_px=f))
+                    Camera.unpack(self.camera))
 
     @staticmethod
     def from_plan(plan: Plan, *, sender: str, seq: int, cycle: int, round: int, fallback: bool = False) -> PlanMsg:
-        cam = plan.camera
         return PlanMsg(sender=sender, seq=seq, t_s=plan.start_s, cycle=cycle, round=round,
                        t_nodes_s=np.asarray(plan.t_s, dtype=float), states=np.asarray(plan.states, dtype=float),
                        controls=np.asarray(plan.controls, dtype=float),
                        wind_ne_m_s=(float(plan.wind_ne_m_s[0]), float(plan.wind_ne_m_s[1])), alt_m=float(plan.alt_m),
-                       camera=(float(cam.width_px), float(cam.height_px), float(cam.focal_px)), fallback=fallback)
+                       camera=plan.camera.pack(), fallback=fallback)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,6 +58,9 @@ class StateMsg:
     state: np.ndarray  # (4,) north_m, east_m, speed_m_s, heading_rad
     bank_rad: float
     wind_ne_m_s: tuple[float, float]
+
+    def to_state(self) -> VehicleState:
+        return VehicleState(self.t_s, self.state, self.bank_rad, self.wind_ne_m_s)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cloverleaf.models import GRAVITY_M_S2, PSI, V, Limits
-from cloverleaf.mavunits import wrap_pi
+from kernel.models import GRAVITY_M_S2, PSI, V, Limits
+from kernel.units import wrap_pi
 
 # ArduPlane custom_mode numbers (Mode::Number)
 MODES = {"MANUAL": 0, "CIRCLE": 1, "STABILIZE": 2, "FBWA": 5, "FBWB": 6, "CRUISE": 7, "AUTO": 10, "RTL": 11,

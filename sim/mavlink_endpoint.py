@@ -5,6 +5,8 @@ datagram (a ground station, the agent's bridge) gets its telemetry streams. Time
 every message (`time_boot_ms`) is mission time. Incoming bytes are parsed robustly:
 garbage and valid-but-unexpected messages are counted and change nothing. Everything
 runs on the simulator's thread (the socket is polled), so commands never race the loop.
+What each command does is `sim.mavlink_commands`; this module owns the socket and the
+telemetry streams. Together they are the simulator's only pymavlink modules.
 """
 
 from __future__ import annotations
@@ -19,30 +21,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from cloverleaf.models import GRAVITY_M_S2, PSI, V
-from cloverleaf.mavunits import (
-    heading_rad_to_cdeg,
-    global_e7_to_ned,
-    m_s_to_cm_s,
-    m_to_mm,
-    ned_to_global_e7,
-    quaternion_to_roll,
-    wind_to_mavlink,
-    wrap_pi,
-)
+from kernel.models import GRAVITY_M_S2, PSI, V
+from kernel.units import heading_rad_to_cdeg, m_s_to_cm_s, m_to_mm, ned_to_global_e7, wind_to_mavlink, wrap_pi
 from sim.autopilot import MODES, Autopilot
+from sim.mavlink_commands import DEFAULT_INTERVALS_S, CommandHandling
 
 log = logging.getLogger(__name__)
 
 M = mavlink2
-DEFAULT_INTERVALS_S = {
-    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
-    M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
-    M.MAVLINK_MSG_ID_VFR_HUD: 0.25,
-    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    M.MAVLINK_MSG_ID_WIND: 1.0,
-}
 PEER_TIMEOUT_S = 10.0  # stop streaming to a peer we have not heard from for this long (wall)
 
 
@@ -57,18 +43,18 @@ class EndpointCounters:
 
 
 @dataclass
-class _Home:
+class Home:
     lat_deg: float
     lon_deg: float
     alt_m: float
 
 
 @dataclass
-class MavlinkEndpoint:
+class MavlinkEndpoint(CommandHandling):
     vehicle_id: str
     sysid: int
     autopilot: Autopilot
-    home: _Home
+    home: Home
     host: str = "127.0.0.1"
     port: int = 0
     counters: EndpointCounters = field(default_factory=EndpointCounters)
@@ -229,93 +215,3 @@ class MavlinkEndpoint:
         except (ValueError, TypeError, OverflowError) as exc:  # absurd field values
             self.counters.unexpected += 1
             log.debug("%s: ignored %s: %s", self.vehicle_id, kind, exc)
-
-    def _relative_alt(self, z: float, frame: int | None) -> float:
-        if frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
-            return float(z) - self.home.alt_m
-        return float(z)
-
-    def _command(self, cmd: int, p: list[float], frame: int | None, msg: M.MAVLink_message, addr: tuple[str, int]) -> None:
-        self.counters.commands += 1
-        ap = self.autopilot
-        ok, denied, unsupported = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED
-        if not all(math.isfinite(float(v)) for v in p[:4]):
-            self._ack(cmd, denied, msg, addr, "non-finite command parameter")
-            return
-        if cmd == M.MAV_CMD_DO_SET_MODE:
-            why = ap.set_mode(int(p[1]), self._x)
-            self._ack(cmd, denied if why else ok, msg, addr, why)
-        elif cmd == M.MAV_CMD_DO_CHANGE_SPEED:
-            why = ap.change_speed(float(p[1]))
-            self._ack(cmd, denied if why else ok, msg, addr, why)
-        elif cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            mid, interval_us = int(p[0]), float(p[1])
-            if mid not in DEFAULT_INTERVALS_S:
-                self._ack(cmd, unsupported, msg, addr, f"message {mid} is not streamed by this vehicle")
-                return
-            if interval_us == 0:
-                self.intervals_s[mid] = DEFAULT_INTERVALS_S[mid]
-            elif interval_us < 0:
-                self.intervals_s[mid] = 0.0
-            else:
-                self.intervals_s[mid] = max(interval_us / 1e6, 0.01)
-            self.next_due_s[mid] = self._t_s
-            self._ack(cmd, ok, msg, addr)
-        elif cmd == M.MAV_CMD_DO_REPOSITION and frame is not None:
-            if frame not in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                             M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-                self._ack(cmd, unsupported, msg, addr, f"DO_REPOSITION frame {frame} not supported")
-                return
-            north, east = global_e7_to_ned(int(p[4]), int(p[5]), self.home.lat_deg, self.home.lon_deg)
-            if math.hypot(north, east) > 100_000:
-                self._ack(cmd, denied, msg, addr, "DO_REPOSITION point more than 100 km away")
-                return
-            alt = self._relative_alt(p[6], frame) if math.isfinite(float(p[6])) else None
-            why = ap.reposition(north, east, alt, bool(int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
-            self._ack(cmd, denied if why else ok, msg, addr, why)
-        elif cmd == M.MAV_CMD_REQUEST_MESSAGE and int(p[0]) in DEFAULT_INTERVALS_S:
-            built = self._build(int(p[0]))
-            self._ack(cmd, ok, msg, addr)
-            if built is not None:
-                self._send(built, addr)
-        else:
-            self._ack(cmd, unsupported, msg, addr, f"command {cmd} not supported")
-
-    def _attitude_target(self, msg: M.MAVLink_message) -> None:
-        # ArduPlane inverts the ignore mask; roll is taken from q when bit 0 or 7 says so.
-        mask = (msg.type_mask ^ 0xFF) & 0b10000111
-        if not (mask & 0b10000001 or mask == 0b10000000):
-            self.counters.unexpected += 1
-            return
-        q = tuple(float(v) for v in msg.q)
-        if not all(math.isfinite(v) for v in q) or abs(sum(v * v for v in q) - 1.0) > 0.1:
-            self.counters.unexpected += 1
-            return
-        if self.autopilot.force_roll(quaternion_to_roll(q), self._t_s) is None:
-            self.counters.attitude_targets += 1
-            self.last_attitude_target_ms = int(msg.time_boot_ms)
-
-    def _guided_item(self, msg: M.MAVLink_message, addr: tuple[str, int], integer: bool) -> None:
-        """A mission item with current=2 is ArduPilot's 'fly to this point' in GUIDED."""
-        if msg.current != 2:
-            self.counters.unexpected += 1
-            self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                   M.MAV_MISSION_UNSUPPORTED), addr)
-            return
-        lat_e7, lon_e7 = (msg.x, msg.y) if integer else (int(msg.x * 1e7), int(msg.y * 1e7))
-        north, east = global_e7_to_ned(lat_e7, lon_e7, self.home.lat_deg, self.home.lon_deg)
-        why = self.autopilot.reposition(north, east, self._relative_alt(msg.z, msg.frame), change_mode=False)
-        result = M.MAV_MISSION_ERROR if why else M.MAV_MISSION_ACCEPTED
-        if why:
-            self._statustext(why, addr)
-        self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), result), addr)
-
-
-def make_endpoints(scenario, autopilots: dict[str, Autopilot], host: str = "127.0.0.1",
-                   base_port: int = 0) -> dict[str, MavlinkEndpoint]:
-    """One endpoint per vehicle; system id = vehicle number; ports base_port+number (0: any)."""
-    home = _Home(scenario.home_lat_deg, scenario.home_lon_deg, scenario.home_alt_m)
-    out = {}
-    for i, v in enumerate(scenario.vehicles, start=1):
-        out[v.id] = MavlinkEndpoint(v.id, i, autopilots[v.id], home, host, base_port + i if base_port else 0)
-    return out

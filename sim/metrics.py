@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cloverleaf.models import Camera, target_in_view_cost
+from kernel.models import Camera, target_in_view_cost
 
 
 @dataclass(frozen=True)

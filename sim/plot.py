@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cloverleaf.models import footprint_ne  # noqa: E402
+from kernel.models import footprint_ne  # noqa: E402
 from sim.record import RunRecord  # noqa: E402
 from sim.summary import view_matrix  # noqa: E402
 

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.plan import Plan
-from agents.runtime import SolveStats
-from cloverleaf.models import Camera
-from cloverleaf.scenario import Scenario
+from kernel.plan import Plan
+from kernel.stats import SolveStats
+from kernel.models import Camera
+from kernel.scenario import Scenario, parse_scenario
 from sim.metrics import Track
 from sim.world import World
 
@@ -82,15 +82,13 @@ class Recorder:
 
 
 def _plan_dict(p: Plan) -> dict[str, Any]:
-    c = p.camera
     return {"t_s": p.t_s.tolist(), "states": p.states.tolist(), "controls": p.controls.tolist(),
-            "wind_ne_m_s": list(p.wind_ne_m_s), "alt_m": p.alt_m, "camera": [c.width_px, c.height_px, c.focal_px]}
+            "wind_ne_m_s": list(p.wind_ne_m_s), "alt_m": p.alt_m, "camera": list(p.camera.pack())}
 
 
 def _plan_from(d: dict[str, Any]) -> Plan:
-    w, h, f = d["camera"]
     return Plan(np.array(d["t_s"]), np.array(d["states"]), np.array(d["controls"]), tuple(d["wind_ne_m_s"]),
-                d["alt_m"], Camera(width_px=w, height_px=h, focal_px=f))
+                d["alt_m"], Camera.unpack(d["camera"]))
 
 
 def record_to_dict(rec: RunRecord) -> dict[str, Any]:
@@ -102,7 +100,8 @@ def record_to_dict(rec: RunRecord) -> dict[str, Any]:
         "target_ne": rec.target_ne.tolist(),
         "first_plans": {vid: _plan_dict(p) for vid, p in rec.first_plans.items()},
         "stats": {vid: {"solve_times_s": st.solve_times_s, "iterations": st.iterations, "replans": st.replans,
-                        "failed_solves": st.failed_solves, "fallbacks": st.fallbacks} for vid, st in rec.stats.items()},
+                        "failed_solves": st.failed_solves, "fallbacks": st.fallbacks, "safe_loiters": st.safe_loiters}
+                  for vid, st in rec.stats.items()},
         "wall_s": rec.wall_s,
         "limit_violations": rec.limit_violations,
         "speed_saturations": rec.speed_saturations,
@@ -135,7 +134,5 @@ def load_record(path: str | Path, scenario: Scenario | None = None) -> RunRecord
     """A saved run; without `scenario` the one stored in the record is used."""
     data = json.loads(Path(path).read_text())
     if scenario is None:
-        from cloverleaf.scenario import parse_scenario
-
         scenario = parse_scenario(data["scenario"], str(path)).with_scheme(data.get("scheme", "sequential"))
     return record_from_dict(data, scenario)

@@ -12,9 +12,9 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from agents.plan import TargetTrack
-from cloverleaf.models import ACC, BANK, V, rk4_step
-from cloverleaf.scenario import Scenario, VehicleSpec
+from kernel.plan import TargetTrack
+from kernel.models import ACC, BANK, V, rk4_step
+from kernel.scenario import Scenario, VehicleSpec
 
 ControlFn = Callable[[float], np.ndarray]
 

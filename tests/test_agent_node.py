@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 from _messages import samples
 
+from agents.link import LinkContext
+from agents.mesh_link import MeshLink
 from agents.node import AgentConfig, AgentNode
-from cloverleaf.scenario import load_scenario
+from kernel.scenario import load_scenario
 from protocol.codec import decode, encode
 from protocol.keys import Keys
 from protocol.messages import PlanMsg, StateMsg, TargetMsg, TickMsg
@@ -27,7 +29,9 @@ def make_agent(scenario, vid, bus, **kw):
     team = tuple(v.id for v in scenario.vehicles)
     cfg = AgentConfig(vehicle_id=vid, mission="m", team=team, planner=scenario.planner_config(vid),
                       targets=tuple(t.id for t in scenario.targets), **kw)
-    return AgentNode(cfg, MemoryTransport(bus))
+    transport = MemoryTransport(bus)
+    link = MeshLink(LinkContext.for_vehicle(scenario, vid, Keys("m"), transport))
+    return AgentNode(cfg, transport, link)
 
 
 def open_cycle_zero(scenario, bus, keys):
@@ -46,17 +50,17 @@ def test_malformed_and_misaddressed_messages_are_counted_and_dropped(case4):
     bus = MemoryBus()
     agent = make_agent(case4, "uav2", bus)
     keys = Keys("m")
-    agent.handle(keys.plan("uav1"), b"\x00garbage")
-    agent.handle(keys.tick(), encode(samples()["plan"])[:40])
+    agent.inbox.handle(keys.plan("uav1"), b"\x00garbage")
+    agent.inbox.handle(keys.tick(), encode(samples()["plan"])[:40])
     forged = PlanMsg.from_plan(samples()["plan"].to_plan(), sender="uav1", seq=1, cycle=0, round=0)
-    agent.handle(keys.plan("uav3"), encode(forged))  # uav1's plan on another key
+    agent.inbox.handle(keys.plan("uav3"), encode(forged))  # uav1's plan on another key
     assert agent.dropped == 3
-    assert not any(agent.history.values())
-    agent.handle(keys.plan("uav1"), encode(samples()["target"]))  # a target fix on a plan key
-    agent.handle(keys.target("tgt1"), encode(samples()["tick"]))  # a tick on a target key
+    assert not any(agent.peers.history.values())
+    agent.inbox.handle(keys.plan("uav1"), encode(samples()["target"]))  # a target fix on a plan key
+    agent.inbox.handle(keys.target("tgt1"), encode(samples()["tick"]))  # a tick on a target key
     assert agent.dropped == 5 and not agent.tracks and agent.pending is None
-    agent.handle(keys.plan("uav1"), encode(forged))
-    assert len(agent.history["uav1"]) == 1
+    agent.inbox.handle(keys.plan("uav1"), encode(forged))
+    assert len(agent.peers.history["uav1"]) == 1
 
 
 def test_sequential_agent_waits_for_its_predecessor_but_not_forever(case4):
@@ -85,7 +89,7 @@ def test_in_memory_mesh_matches_one_process_loop(case4, scheme):
     """Same planner, same order, same plans: the lockstep mesh flies the same mission."""
     from dataclasses import replace
 
-    from sim.closed_loop import run_closed_loop
+    from cloverleaf.closed_loop import run_closed_loop
 
     short = replace(case4.with_scheme(scheme), duration_s=30.0)
     bus = MemoryBus()
@@ -120,7 +124,7 @@ def test_a_departed_predecessor_is_not_waited_for(case4):
     while not seen and time.monotonic() < deadline:
         time.sleep(0.02)
     assert seen and seen[0].sender == "uav2"  # well before the 30 s peer wait
-    assert ("uav1", False) in [(a, alive) for a, alive, _, _ in agent.events]
+    assert ("uav1", False) in [(a, alive) for a, alive, _, _ in agent.peers.events]
     sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=4, t_s=2.0, cycle=0, final=True)))
     thread.join(timeout=3.0)
 
@@ -132,7 +136,7 @@ def test_late_joiner_fetches_the_latest_plans(case4):
     MemoryTransport(bus).serve(keys.plan("uav1"), lambda: encode(plan))
     agent = make_agent(case4, "uav2", bus)
     assert agent.fetch_latest_plans(0.1) == 1
-    assert agent.history["uav1"][-1].cycle == 3
+    assert agent.peers.history["uav1"][-1].cycle == 3
 
 
 def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
@@ -168,9 +172,9 @@ def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
             pass
         fuzzer.publish(rng.choice(topics), data)
     handled = 0
-    while not agent.inbox.empty():
-        key, payload = agent.inbox.get_nowait()
-        agent.handle(key, payload)
-        handled += not key.startswith("__alive__")
-    assert handled == n
-    assert agent.dropped >= n - decodable  # every undecodable message was counted
+    for inbox in (agent.inbox, agent.link.inbox):  # the state topic is the mesh link's
+        while taken := inbox.drain(0.0):
+            handled += taken
+    overflows = agent.inbox.overflows + agent.link.inbox.overflows  # the link's state queue is short
+    assert handled + overflows == n + 1  # and the agent's own liveliness token
+    assert agent.dropped + agent.link.inbox.dropped >= n - decodable  # every undecodable message was counted

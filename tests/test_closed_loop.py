@@ -2,8 +2,9 @@
 
 import pytest
 
-from cloverleaf.scenario import load_scenario
-from sim.closed_loop import run_closed_loop, summarize
+from kernel.scenario import load_scenario
+from cloverleaf.closed_loop import run_closed_loop
+from sim.summary import summarize
 
 pytestmark = pytest.mark.slow
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.collocation import hermite_eval, segment_defect, simpson_weights
-from cloverleaf.models import aircraft_rhs, rk4_step
+from kernel.collocation import hermite_eval, segment_defect, simpson_weights
+from kernel.models import aircraft_rhs, rk4_step
 
 WIND = np.array([1.0, 3.0])
 

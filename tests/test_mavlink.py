@@ -13,11 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink import mavutil
 
-from cloverleaf import mavunits as mu
-from cloverleaf.models import Limits
-from cloverleaf.scenario import load_scenario
+from kernel import units as mu
+from kernel.models import Limits
+from kernel.scenario import load_scenario
 from sim.autopilot import MODES, ROLL_OVERRIDE_S, Autopilot, InnerLoop
-from sim.mavlink_endpoint import make_endpoints
+from sim.mavlink_endpoint import Home, MavlinkEndpoint
 
 M = mavutil.mavlink
 LAT0, LON0 = 40.7934, -77.86
@@ -65,7 +65,7 @@ def test_west_wind_comes_from_270():
 
 # ----------------------------------------------------------------------- autopilot
 def fly(ap, x, t0, seconds, dt=0.05):
-    from cloverleaf.models import rk4_step
+    from kernel.models import rk4_step
 
     t = t0
     for _ in range(int(round(seconds / dt))):
@@ -129,7 +129,8 @@ class Vehicle:
         self.scenario = load_scenario(scenario_dir / "case2.toml")
         v = self.scenario.vehicles[0]
         self.ap = Autopilot(v.limits, v.initial_state(), v.alt_m)
-        self.ep = make_endpoints(self.scenario, {v.id: self.ap})[v.id]
+        home = Home(self.scenario.home_lat_deg, self.scenario.home_lon_deg, self.scenario.home_alt_m)
+        self.ep = MavlinkEndpoint(v.id, 1, self.ap, home)
         self.x = v.initial_state()
         self.t = 0.0
         self.paused = threading.Event()
@@ -138,7 +139,7 @@ class Vehicle:
         self.thread.start()
 
     def loop(self):
-        from cloverleaf.models import rk4_step
+        from kernel.models import rk4_step
 
         while not self.stop.is_set():
             self.ep.poll(0.01)
@@ -286,33 +287,33 @@ def test_bridge_state_matches_truth_and_enters_guided(vehicle):
     try:
         bridge.start()
         deadline = time.monotonic() + 5
-        while (bridge.latest_state() is None or vehicle.ap.mode != MODES["GUIDED"]) and time.monotonic() < deadline:
+        while (bridge.state() is None or vehicle.ap.mode != MODES["GUIDED"]) and time.monotonic() < deadline:
             time.sleep(0.05)
-        st = bridge.latest_state()
+        st = bridge.state()
         assert vehicle.ap.mode == MODES["GUIDED"]
         vehicle.paused.set()
         time.sleep(0.2)
         vehicle.ep.next_due_s = {mid: 0.0 for mid in vehicle.ep.next_due_s}  # report now
         vehicle.ep.update(vehicle.x, vehicle.t, np.zeros(2))
         time.sleep(0.2)
-        st = bridge.latest_state()
+        st = bridge.state()
         assert st.t_s == pytest.approx(vehicle.t, abs=1e-3)
-        assert st.state[:2] == pytest.approx(vehicle.x[:2], abs=0.05)
-        assert st.state[2] == pytest.approx(vehicle.x[2], abs=1e-3)
-        assert mu.wrap_pi(st.state[3] - vehicle.x[3]) == pytest.approx(0.0, abs=1e-5)
+        assert st.x[:2] == pytest.approx(vehicle.x[:2], abs=0.05)
+        assert st.x[2] == pytest.approx(vehicle.x[2], abs=1e-3)
+        assert mu.wrap_pi(st.x[3] - vehicle.x[3]) == pytest.approx(0.0, abs=1e-5)
     finally:
         bridge.close()
 
 
 def test_bridge_flies_a_plan_and_notices_a_lost_link(vehicle):
-    from agents.plan import Plan
+    from kernel.plan import Plan
 
     bridge = make_bridge(vehicle)
     try:
         bridge.start()
         t = np.linspace(0, 400, 11)
         plan = Plan(t, np.tile([0, 0, 15.0, 0], (11, 1)), np.tile([0.0, math.radians(15)], (11, 1)), (0.0, 0.0), 91.44)
-        bridge.fly(plan)
+        bridge.fly(plan, None)
         deadline = time.monotonic() + 5
         while vehicle.ap.forced_roll_t_s is None and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -322,7 +323,7 @@ def test_bridge_flies_a_plan_and_notices_a_lost_link(vehicle):
         deadline = time.monotonic() + 6
         while not bridge.link_lost and time.monotonic() < deadline:
             time.sleep(0.1)
-        assert bridge.link_lost and "link lost" in bridge.status_note()
+        assert bridge.link_lost and "link lost" in bridge.health().note
     finally:
         bridge.close()
 
@@ -335,7 +336,7 @@ def test_bridge_reports_rejected_commands(vehicle):
         deadline = time.monotonic() + 3
         while not bridge.rejected and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert bridge.rejected and "rejected" in bridge.status_note()
+        assert bridge.rejected and "rejected" in bridge.health().note
     finally:
         bridge.close()
 
@@ -399,11 +400,11 @@ def test_garbage_sent_to_the_bridge_changes_nothing(vehicle):
     try:
         bridge.start()
         deadline = time.monotonic() + 5
-        while bridge.latest_state() is None and time.monotonic() < deadline:
+        while bridge.state() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         vehicle.paused.set()
         time.sleep(0.3)
-        before = bridge.latest_state()
+        before = bridge.state()
         host, port = bridge.conn.port.getsockname()
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rng = np.random.default_rng(1)
@@ -415,6 +416,6 @@ def test_garbage_sent_to_the_bridge_changes_nothing(vehicle):
         s.close()
         time.sleep(0.5)
         assert bridge._reader.is_alive()
-        assert bridge.latest_state() is before
+        assert bridge.state() is before
     finally:
         bridge.close()

@@ -12,8 +12,8 @@ import time
 import pytest
 
 from cloverleaf.launch import free_port
-from cloverleaf.scenario import load_scenario
-from sim.closed_loop import run_closed_loop
+from kernel.scenario import load_scenario
+from cloverleaf.closed_loop import run_closed_loop
 from sim.summary import summarize
 
 pytestmark = pytest.mark.slow

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cloverleaf.models import (
+from kernel.models import (
     Camera,
     Surrogate,
     aircraft_rhs,

@@ -6,11 +6,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from agents.collocation import segment_defect
-from agents.plan import Plan, TargetTrack
-from agents.planner import Planner, PlannerConfig, transcribe
+from kernel.collocation import segment_defect
+from kernel.plan import Plan, TargetTrack
+from agents.planner import Planner
+from agents.transcription import transcribe
+from kernel.config import PlannerConfig
 from agents.runtime import PlanningAgent
-from cloverleaf.models import aircraft_rhs, target_in_view_cost
+from kernel.models import aircraft_rhs, target_in_view_cost
 
 STATIONARY = [TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0)]
 

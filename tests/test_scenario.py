@@ -5,7 +5,8 @@ import tomllib
 
 import pytest
 
-from cloverleaf.scenario import ScenarioError, load_scenario, parse_scenario
+from coordinator import scheme_names
+from kernel.scenario import ScenarioError, load_scenario, parse_scenario
 
 CASES = ["case1", "case2", "case3", "case4", "case5"]
 
@@ -42,7 +43,7 @@ id = "tgt1"
 
 
 def parse(text):
-    return parse_scenario(tomllib.loads(text), "bad.toml")
+    return parse_scenario(tomllib.loads(text), "bad.toml", scheme_names())
 
 
 def test_base_parses():

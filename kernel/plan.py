@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.collocation import hermite_eval
-from cloverleaf.models import BANK, NU, NX, PSI, Camera, Surrogate, aircraft_rhs, target_in_view_surrogate
+from kernel.collocation import hermite_eval
+from kernel.models import BANK, NU, NX, PSI, Camera, Surrogate, aircraft_rhs, target_in_view_surrogate
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,17 @@ class TargetTrack:
     def position_at(self, t_s: np.ndarray | float) -> np.ndarray:
         dt = np.asarray(t_s, dtype=float) - self.t_s
         return np.stack([self.pos_ne_m[0] + self.vel_ne_m_s[0] * dt, self.pos_ne_m[1] + self.vel_ne_m_s[1] * dt])
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """One vehicle's planning state at mission time t_s: x = (north_m, east_m, airspeed_m_s,
+    heading_rad), its bank, and the wind (NED, m/s) the planner should assume."""
+
+    t_s: float
+    x: np.ndarray
+    bank_rad: float
+    wind_ne_m_s: tuple[float, float]
 
 
 @dataclass(frozen=True)

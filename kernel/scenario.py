@@ -11,14 +11,12 @@ import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from agents.planner import PlannerConfig, Weights
-from cloverleaf.models import Camera, Limits, Surrogate
-
-SCHEMES = ("sequential", "consensus", "central")  # central: one joint NLP, `cloverleaf run` only
+from kernel.config import PlannerConfig, Weights
+from kernel.models import Camera, Limits, Surrogate
 
 
 class ScenarioError(ValueError):
@@ -103,9 +101,10 @@ class Scenario:
             samples_per_segment=p.samples_per_segment,
         )
 
-    def with_scheme(self, scheme: str) -> Scenario:
-        if scheme not in SCHEMES:
-            raise ScenarioError(f"{self.name}: scheme must be one of {SCHEMES}, got {scheme!r}")
+    def with_scheme(self, scheme: str, schemes: Sequence[str] | None = None) -> Scenario:
+        """The same scenario under another scheme (checked against `schemes` if given)."""
+        if schemes is not None and scheme not in schemes:
+            raise ScenarioError(f"{self.name}: scheme must be one of {list(schemes)}, got {scheme!r}")
         return replace(self, planner=replace(self.planner, scheme=scheme))
 
 
@@ -216,11 +215,7 @@ def _limits(t: _Table) -> Limits:
 
 def _camera(t: _Table) -> Camera:
     d = Camera()
-    cam = Camera(
-        width_px=t.num("width_px", d.width_px, _positive),
-        height_px=t.num("height_px", d.height_px, _positive),
-        focal_px=t.num("focal_px", d.focal_px, _positive),
-    )
+    cam = Camera(**{name: t.num(name, getattr(d, name), _positive) for name in Camera.names()})
     t.done()
     return cam
 
@@ -286,13 +281,13 @@ def _surrogate(t: _Table) -> Surrogate:
     return s
 
 
-def _planner(t: _Table) -> PlannerSettings:
+def _planner(t: _Table, schemes: Sequence[str] | None) -> PlannerSettings:
     d = PlannerSettings()
     p = PlannerSettings(
         horizon_s=t.num("horizon_s", d.horizon_s, _within(1.0, 120.0)),
         segments=t.integer("segments", d.segments, 2, 100),
         replan_s=t.num("replan_s", d.replan_s, _within(0.1, 60.0)),
-        scheme=t.text("scheme", d.scheme, SCHEMES),
+        scheme=t.text("scheme", d.scheme, tuple(schemes) if schemes is not None else None),
         consensus_rounds=t.integer("consensus_rounds", d.consensus_rounds, 1, 10),
         max_wall_s=t.num("max_wall_s", d.max_wall_s, _within(0.001, 60.0)),
         max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
@@ -309,7 +304,9 @@ def _planner(t: _Table) -> PlannerSettings:
     return p
 
 
-def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Sequence[str] | None = None) -> Scenario:
+    """A validated scenario; `schemes` are the scheme names to accept (the coordinator's
+    registry, passed in from above: the kernel does not know the schemes)."""
     top = _Table(data, "", source)
     name = top.text("name", Path(source).stem)
     duration = top.num("duration_s", check=_within(0.1, 86400.0))
@@ -326,7 +323,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         home_alt_m=home.num("alt_m", 350.0),
     )
     home.done()
-    planner = _planner(top.table("planner"))
+    planner = _planner(top.table("planner"), schemes)
     vehicles = tuple(_vehicle(v) for v in top.tables("vehicles"))
     targets = tuple(_target(t) for t in top.tables("targets"))
     top.done()
@@ -350,7 +347,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     )
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, schemes: Sequence[str] | None = None) -> Scenario:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -358,4 +355,4 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: no such scenario file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    return parse_scenario(data, str(path))
+    return parse_scenario(data, str(path), schemes)

@@ -10,12 +10,13 @@ from __future__ import annotations
 import time
 from typing import Callable
 
-from agents.plan import Plan
-from agents.runtime import PlanningAgent, SolveStats
-from coordinator.schemes import consensus_cycle, sequential_cycle
-from cloverleaf.scenario import Scenario
+from kernel.plan import Plan
+from agents.central import CentralPlanner
+from agents.runtime import PlanningAgent
+from kernel.stats import SolveStats
+from coordinator import make_scheme
+from kernel.scenario import Scenario
 from sim.record import Recorder, RunRecord
-from sim.summary import summarize, view_matrix  # noqa: F401  (re-exported for callers)
 from sim.world import World
 
 Progress = Callable[[float], None]
@@ -32,7 +33,8 @@ def run_closed_loop(
     ps = scenario.planner
     agents = {v.id: agent_factory(v.id, scenario.planner_config(v.id), ps.replan_s) for v in scenario.vehicles}
     order = [v.id for v in scenario.vehicles]
-    central = CentralAgent(scenario) if ps.scheme == "central" else None
+    scheme = make_scheme(ps.scheme, ps.consensus_rounds)
+    central = CentralAgent(scenario) if scheme.joint else None
     rec = Recorder(world)
     rec.sample()
     steps_per_cycle = int(round(ps.replan_s / scenario.step_s))
@@ -47,12 +49,10 @@ def run_closed_loop(
         def solve(aid: str, peers: list[Plan]) -> Plan:
             return agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers)
 
-        if ps.scheme == "central":
+        if central is not None:
             plans = central.replan({aid: world.state(aid) for aid in order}, t0, tracks, world.wind_ne)
-        elif ps.scheme == "consensus":
-            plans = consensus_cycle(order, plans, solve, ps.consensus_rounds)
         else:
-            plans = sequential_cycle(order, plans, solve)
+            plans = scheme.cycle(order, plans, solve)
         for aid, p in plans.items():
             first_plans.setdefault(aid, p)
         controls = {aid: p.control_at for aid, p in plans.items()}
@@ -72,8 +72,6 @@ class CentralAgent:
     failed solve flies the last good plans while they cover the next replan period."""
 
     def __init__(self, scenario: Scenario) -> None:
-        from agents.central import CentralPlanner
-
         cfgs = {v.id: scenario.planner_config(v.id) for v in scenario.vehicles}
         self.planner = CentralPlanner(cfgs, compiled=len(cfgs) <= 4)
         self.replan_s = scenario.planner.replan_s

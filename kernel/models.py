@@ -8,8 +8,8 @@ home point, metres, seconds, radians; heading from North clockwise; bank right-w
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Sequence
+from dataclasses import dataclass, fields
+from typing import Any, Sequence, TypeVar
 
 import casadi as ca
 import numpy as np
@@ -30,8 +30,38 @@ def _stack(rows: Sequence[Any], symbolic: bool) -> Any:
     return ca.vertcat(*rows) if symbolic else np.stack(np.broadcast_arrays(*rows))
 
 
+_P = TypeVar("_P", bound="Packed")
+
+
+class Packed:
+    """Model data that packs itself into a flat vector of numbers and back, in field order.
+
+    The one place the NLP's parameter vector, the wire messages and the run record get a
+    camera's (or the weights', the surrogate's) numbers from: add a field to the class and
+    all three follow. `unpack` also takes CasADi symbols, so the NLP reads its parameters
+    with the same field names.
+    """
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))  # type: ignore[arg-type]
+
+    @classmethod
+    def size(cls) -> int:
+        return len(cls.names())
+
+    def pack(self) -> tuple[float, ...]:
+        return tuple(float(getattr(self, n)) for n in self.names())
+
+    @classmethod
+    def unpack(cls: type[_P], values: Sequence[Any]) -> _P:
+        if len(values) != cls.size():
+            raise ValueError(f"{cls.__name__} packs {cls.size()} numbers, got {len(values)}")
+        return cls(**dict(zip(cls.names(), values)))
+
+
 @dataclass(frozen=True, kw_only=True)
-class Limits:
+class Limits(Packed):
     """Per-vehicle flight envelope (paper Table 1, converted to SI)."""
 
     speed_min_m_s: float = 11.176
@@ -41,7 +71,7 @@ class Limits:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Camera:
+class Camera(Packed):
     """Down-looking, body-fixed pinhole camera; the long image side lies along body x."""
 
     width_px: float = 2048.0
@@ -126,7 +156,7 @@ def target_in_view_cost(x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any, cam
 
 
 @dataclass(frozen=True, kw_only=True)
-class Surrogate:
+class Surrogate(Packed):
     """Sharpness of the smooth J_tiv used inside the NLP.
 
     `max_sharpness` sets the log-sum-exp max of the two image axes (bias <= ln2/k),

@@ -1,0 +1,105 @@
+"""The objective (SPEC §4), written once: the stage cost of one aircraft against its peers
+(the per-agent planner) and of the whole team (the central joint NLP), from the same terms.
+
+    L = accel (a/a_max)^2 + bank (phi/phi_max)^2 + distance (d/distance_scale_m)^2
+        + view * J_tiv,team + overlap * I(J_own) I(J_others)      (per target)
+
+J_tiv,team is the soft minimum over the aircraft of their smooth views; I is the smooth
+in-view indicator of `in_view_indicator`. The overlap term is the paper's "simultaneous
+coverage is not advantageous" made an incentive; it is on only where two or more other
+aircraft fly (with one, the team minimum already staggers the passes, paper case 4).
+All functions take CasADi symbols; the order of operations is part of the contract
+(the compiled NLP's cache key is its C source).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import casadi as ca
+
+from kernel.config import Weights
+from kernel.models import ACC, BANK, Camera, Surrogate, smooth_min, target_in_view_surrogate_parts
+
+
+def in_view_indicator(j: Any) -> Any:
+    """Smooth 'in view' from a smooth J_tiv in [0, 1]: 0 outside the image (J = 1), ~1 near
+    its centre (0.76 at J = 0.8).
+
+    The parabolic J itself is almost 1 near the image edge, where the target still counts.
+    An indicator that stays well above 0 outside the image (the logistic used before read
+    0.5 there) also charges an aircraft for seeing the target alone, so the overlap weight
+    trades coverage away.
+    """
+    return ca.tanh(5.0 * (1.0 - j))
+
+
+def target_at(tracks: Any, j: int, offset_s: Any) -> Any:
+    """Target j's predicted position `offset_s` into the horizon; tracks is (4, n_targets):
+    north, east, v_north, v_east at the plan start."""
+    return tracks[0:2, j] + tracks[2:4, j] * offset_s
+
+
+def effort_cost(u: Any, accel_max: Any, bank_max: Any, w: Weights) -> Any:
+    return w.accel * (u[ACC] / accel_max) ** 2 + w.bank * (u[BANK] / bank_max) ** 2
+
+
+def distance_cost(x: Any, tgt: Any, w: Weights) -> Any:
+    d2 = (x[0] - tgt[0]) ** 2 + (x[1] - tgt[1]) ** 2
+    return w.distance * d2 / w.distance_scale_m**2
+
+
+def own_view(x: Any, u: Any, alt: Any, tgt: Any, cam: Camera, sur: Surrogate) -> tuple[Any, Any]:
+    """(clipped smooth J_tiv, guided view = clipped + guide * off-axis) of one aircraft."""
+    clipped, off_axis = target_in_view_surrogate_parts(x, u[BANK], alt, tgt, cam, sur)
+    return clipped, clipped + sur.guide * off_axis
+
+
+def overlap_cost(clipped: Any, others: Any, w: Weights) -> Any:
+    """Charge for watching while the others (their soft-minimum view) watch too."""
+    return w.overlap * in_view_indicator(clipped) * in_view_indicator(others)
+
+
+def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *, alt: Any, accel_max: Any,
+                bank_max: Any, cam: Camera, w: Weights, sur: Surrogate) -> Any:
+    """One aircraft's stage cost at one grid point; `peers[j]` is the peers' soft-minimum
+    view of target j there (1: nobody sees it). The overlap weight is a parameter, zero
+    when fewer than two peers fly.
+
+    The peers' soft minimum reads ln(slots)/k below 1 when nobody sees the target (0.12 of
+    the indicator for two slots): a small charge for watching alone that, measured over
+    eight three-UAV starts, lowered the overlap further than the hard minimum did.
+    """
+    stage = effort_cost(u, accel_max, bank_max, w)
+    for tgt, team_peers in zip(targets, peers):
+        stage += distance_cost(x, tgt, w)
+        clipped, view = own_view(x, u, alt, tgt, cam, sur)
+        stage += w.view * smooth_min([view, team_peers], sur.team_sharpness)
+        stage += overlap_cost(clipped, team_peers, w)
+    return stage
+
+
+def team_stage(xs: Sequence[Any], us: Sequence[Any], targets: Sequence[Any], *, alts: Sequence[Any],
+               accel_maxes: Sequence[Any], bank_maxes: Sequence[Any], cams: Sequence[Camera], w: Weights,
+               sur: Surrogate) -> Any:
+    """The whole team's stage cost at one grid point (the paper's case-4 team cost): every
+    aircraft's effort and distance, the team view once per target, and, with three or more
+    aircraft, each aircraft's overlap with the soft minimum of the others, as its agent
+    would be charged."""
+    stage: Any = 0
+    views: list[list[Any]] = [[] for _ in targets]
+    clips: list[list[Any]] = [[] for _ in targets]
+    for v, (x, u) in enumerate(zip(xs, us)):
+        stage += effort_cost(u, accel_maxes[v], bank_maxes[v], w)
+        for j, tgt in enumerate(targets):
+            stage += distance_cost(x, tgt, w)
+            clipped, view = own_view(x, u, alts[v], tgt, cams[v], sur)
+            views[j].append(view)
+            clips[j].append(clipped)
+    for j in range(len(targets)):
+        stage += w.view * smooth_min(views[j], sur.team_sharpness)
+        if len(xs) > 2:
+            for v in range(len(xs)):
+                others = smooth_min(views[j][:v] + views[j][v + 1:], sur.team_sharpness)
+                stage += overlap_cost(clips[j][v], others, w)
+    return stage

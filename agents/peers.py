@@ -1,0 +1,70 @@
+"""What an agent knows of its peers: who is in the team now (liveliness), and their
+recent plans by (cycle, round); which of those plans it plans against."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+
+from kernel.plan import Plan
+from protocol.messages import PlanMsg
+
+log = logging.getLogger(__name__)
+
+Event = tuple[str, bool, float, float]  # (agent, alive, mission t_s, unix wall time)
+
+
+class PeerBook:
+    def __init__(self, vehicle_id: str, team: tuple[str, ...], stale_after_s: float) -> None:
+        self.vehicle_id = vehicle_id
+        self.peers = tuple(v for v in team if v != vehicle_id)
+        self.stale_after_s = stale_after_s
+        self.history: dict[str, deque[PlanMsg]] = {p: deque(maxlen=16) for p in self.peers}
+        self.alive: set[str] = set()  # peers whose liveliness token is up
+        self.events: list[Event] = []
+        self.late_plans = 0  # plans ignored because they were stale or already over
+
+    def add(self, msg: PlanMsg) -> bool:
+        """Keep a peer's plan; False for one that is not a peer's (our own, or a stranger's)."""
+        if msg.sender not in self.history:
+            return False
+        self.history[msg.sender].append(msg)
+        return True
+
+    def membership(self, agent: str, alive: bool, t_s: float) -> bool:
+        """Note a peer joining or leaving; True if that changed the team."""
+        if agent not in self.history or alive == (agent in self.alive):
+            return False
+        (self.alive.add if alive else self.alive.discard)(agent)
+        self.events.append((agent, alive, t_s, time.time()))
+        return True
+
+    def has_plan(self, peer: str, cycle: int, round_: int) -> bool:
+        return any(m.cycle == cycle and m.round == round_ for m in self.history.get(peer, ()))
+
+    def missing(self, peers: tuple[str, ...], cycle: int, round_: int | None) -> list[str]:
+        """The live ones among `peers` whose plan for (cycle, round_) has not arrived."""
+        if round_ is None:
+            return []
+        return [p for p in peers if p in self.alive and not self.has_plan(p, cycle, round_)]
+
+    def plans(self, t0_s: float, cycle: int, round_: int | None, slots: int) -> list[Plan]:
+        """Each live peer's plan for (cycle, round_) where it has arrived, else its newest
+        plan from an earlier cycle (round_ None: only earlier cycles, a Jacobi round). A
+        plan that is stale or already over is ignored: that peer contributes no coverage."""
+        plans = []
+        for pid in self.peers:
+            if pid not in self.alive:
+                continue  # departed (or never came): no coverage from it
+            hist = self.history.get(pid, ())
+            exact = [m for m in hist if round_ is not None and m.cycle == cycle and m.round == round_]
+            older = [m for m in hist if m.cycle < cycle]
+            msg = exact[-1] if exact else max(older, key=lambda m: (m.cycle, m.round, m.seq), default=None)
+            if msg is None:
+                continue
+            if t0_s - msg.t_s > self.stale_after_s or msg.t_nodes_s[-1] <= t0_s:
+                self.late_plans += 1
+                continue
+            plans.append(msg.to_plan())
+        return plans[:slots]

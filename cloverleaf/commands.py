@@ -1,0 +1,194 @@
+"""The `cloverleaf` sub-commands: each turns parsed arguments into one typed configuration
+and calls one function of the package, so the same behaviour is reachable from Python.
+
+Heavy modules (CasADi, Zenoh, matplotlib) are imported inside the command that needs
+them, so `cloverleaf --help` stays instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+from cloverleaf.text import format_summary, membership_summary
+from coordinator import scheme_names
+from kernel.scenario import ScenarioError, load_scenario
+
+log = logging.getLogger("cloverleaf")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from cloverleaf.closed_loop import run_closed_loop
+    from sim.summary import summarize
+
+    scenario = load_scenario(args.scenario, scheme_names())
+    if args.scheme:
+        scenario = scenario.with_scheme(args.scheme, scheme_names())
+    log.info("running %s: %d vehicle(s), %g s, scheme %s", scenario.name, len(scenario.vehicles),
+             scenario.duration_s, scenario.planner.scheme)
+    with tqdm(total=scenario.duration_s, unit="sim s", disable=args.quiet, file=sys.stderr,
+              bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:
+        record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n))
+    _write_outputs(args, record, summarize(record, window=args.window))
+    return 0
+
+
+def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
+    print(format_summary(summary))
+    if getattr(args, "report", None):
+        from sim.report import write_report
+
+        page = write_report(record, args.report, summary)
+        log.info("wrote report %s", page)
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+        log.info("wrote %s", args.json)
+    if args.plot:
+        from sim.plot import plot_run
+
+        plot_run(record, args.plot, summary=summary)
+        log.info("wrote %s", args.plot)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from sim.record import load_record
+    from sim.report import write_report
+    from sim.summary import summarize
+
+    path = Path(args.run)
+    if path.is_dir():
+        path = path / "record.json"
+    if not path.exists():
+        print(f"cloverleaf report: no run record at {path} (write one with --report DIR)", file=sys.stderr)
+        return 2
+    record = load_record(path)
+    out = Path(args.out) if args.out else path.parent
+    page = write_report(record, out, summarize(record, window=args.window))
+    print(page)
+    return 0
+
+
+def _mesh(args: argparse.Namespace, scenario_name: str, mode: str, name: str = "sim") -> Any:
+    from cloverleaf.processes import MeshOptions
+
+    tls = getattr(args, "tls", None)
+    return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
+                       connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
+                       lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name)
+
+
+def _default_endpoint(args: argparse.Namespace) -> str:
+    return ("tls" if getattr(args, "tls", None) else "tcp") + "/127.0.0.1:7447"
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    from cloverleaf.certs import make_mission_certs
+
+    agents = [a for a in args.agents.split(",") if a]
+    out = make_mission_certs(args.dir, ["sim", "router", *agents], tuple(args.hosts.split(",")))
+    print(f"wrote a test CA and certificates for sim, router, {', '.join(agents)} to {out}")
+    return 0
+
+
+def _late(text: str) -> tuple[str, float]:
+    agent, _, when = text.partition("@")
+    try:
+        return agent, float(when or 0.0)
+    except ValueError:
+        raise ScenarioError(f"--late: expected AGENT@SECONDS, got {text!r}") from None
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from cloverleaf.processes import serve_sim
+    from sim.fleet import FleetOptions
+    from sim.node import SimConfig
+
+    scenario = load_scenario(args.scenario, scheme_names())
+    if args.scheme:
+        scenario = scenario.with_scheme(args.scheme, scheme_names())
+    mesh = _mesh(args, scenario.name, "router", "sim")
+    if not mesh.listen and not mesh.zenoh_config:
+        mesh = type(mesh)(**{**mesh.__dict__, "listen": (_default_endpoint(args),)})
+    ports = tuple(int(p) for p in args.mavlink_ports.split(",")) if args.mavlink_ports else ()
+    if ports and len(ports) != len(scenario.vehicles):
+        raise ScenarioError(f"--mavlink-ports: {len(ports)} ports for {len(scenario.vehicles)} vehicles")
+    if args.mavlink and not ports:
+        ports = tuple(14560 + i for i in range(1, len(scenario.vehicles) + 1))
+    cfg = SimConfig(mission=mesh.mission, clock=args.clock, speed=args.speed, scheme=scenario.planner.scheme,
+                    consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=args.plan_timeout,
+                    ready_timeout_s=args.ready_timeout, wait_for_agents=not args.no_agents,
+                    link="mavlink" if (args.mavlink or ports) else "direct",
+                    fleet=FleetOptions(host=args.mavlink_host, ports=ports, roll_tau_s=args.roll_tau),
+                    late=tuple(_late(x) for x in args.late), event_log=args.event_log)
+    return serve_sim(scenario, mesh, cfg, args.record, args.progress)
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    from agents.link import LinkContext
+    from agents.node import AgentConfig
+    from cloverleaf.processes import serve_agent
+    from protocol.keys import Keys
+    from protocol.transport import Transport
+
+    scenario = load_scenario(args.scenario, scheme_names())
+    if args.scheme:
+        scenario = scenario.with_scheme(args.scheme, scheme_names())
+    scenario.vehicle(args.id)  # a clear error for an unknown id
+    # A client routes everything through its router (the simulator or `cloverleaf router`),
+    # which also enforces the TLS access rules; `--mode peer` builds a router-less mesh.
+    mesh = _mesh(args, scenario.name, "client", args.id)
+    if not mesh.connect and not mesh.zenoh_config:
+        mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
+    ps = scenario.planner
+
+    def link_ctx(transport: Transport) -> LinkContext:
+        return LinkContext.for_vehicle(scenario, args.id, Keys(mesh.mission), transport, args.mavlink)
+
+    cfg = AgentConfig(vehicle_id=args.id, mission=mesh.mission, team=tuple(v.id for v in scenario.vehicles),
+                      planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
+                      consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait,
+                      stale_after_s=args.stale_after, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay,
+                      event_log=args.event_log, targets=tuple(t.id for t in scenario.targets))
+    return serve_agent(cfg, mesh, "mavlink" if args.mavlink else "mesh", link_ctx)
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from cloverleaf.processes import MeshOptions, serve_router
+
+    listen = tuple(args.listen) or (() if args.zenoh_config else (_default_endpoint(args),))
+    mesh = MeshOptions(mission="router", mode="router", connect=tuple(args.connect), listen=listen,
+                       zenoh_config=args.zenoh_config, tls_dir=args.tls, tls_name="router")
+    return serve_router(mesh)
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from cloverleaf.launch import LaunchConfig, LaunchError, launch
+    from sim.summary import summarize
+
+    from cloverleaf.launch import Fault
+
+    faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
+    cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
+                       log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
+                       faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir,
+                       tls_dir=args.tls)
+    try:
+        record, failures = launch(cfg)
+    except LaunchError as exc:
+        print(f"cloverleaf launch: {exc}", file=sys.stderr)
+        return 1
+    summary = summarize(record, window=args.window)
+    extra = dict(record.extra)
+    summary["membership"] = membership_summary(extra.pop("membership_observed", []), record.extra.get("faults", []),
+                                               record.scenario.duration_s)
+    summary["mesh"] = {**extra, "failures": failures}
+    _write_outputs(args, record, summary)
+    for who, why in failures.items():
+        print(f"cloverleaf launch: {who} {why}", file=sys.stderr)
+    return 1 if failures else 0

@@ -1,0 +1,49 @@
+"""Run summaries as people read them: the SPEC §7 table and the membership changes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A human-readable table of the SPEC §7 figures."""
+
+    def f(v: Any, fmt: str = ".3f") -> str:
+        return "—" if v is None else format(v, fmt)
+
+    sm = summary["solve_ms"]
+    lines = [
+        f"scenario {summary['scenario']}  scheme {summary['scheme']}  {summary['duration_s']:g} s simulated"
+        f" in {summary['wall_s']:.1f} s wall",
+        f"  coverage {f(summary['coverage'])}   overlap {f(summary['overlap'])}   first sight "
+        f"{f(summary['first_sight_s'], '.1f')} s   max range {f(summary['max_range_m'], '.0f')} m",
+        f"  replans {summary['replans']}   failed solves {summary['failed_solves']}   fallbacks "
+        f"{summary.get('fallbacks', 0)}   solve ms median {f(sm['median'], '.2f')} p95 {f(sm['p95'], '.2f')}"
+        f" max {f(sm['max'], '.2f')}",
+        f"  {'vehicle':<10}{'coverage':>10}{'first s':>9}{'max m':>8}{'replans':>9}{'failed':>8}{'med ms':>8}",
+    ]
+    for vid, pv in summary["per_vehicle"].items():
+        lines.append(
+            f"  {vid:<10}{f(pv['coverage']):>10}{f(pv['first_sight_s'], '.1f'):>9}"
+            f"{f(pv['max_range_m'], '.0f'):>8}{pv['replans']:>9}{pv['failed_solves']:>8}"
+            f"{f(pv['solve_ms']['median'], '.2f'):>8}"
+        )
+    if "window" in summary:
+        w = summary["window"]
+        lines.append(f"  window {w['from_s']:g}–{w['to_s']:g} s: coverage {w['coverage']:.3f} overlap {w['overlap']:.3f}")
+    return "\n".join(lines)
+
+
+def membership_summary(observed: list[dict], faults: list[dict], mission_end_s: float = float("inf")) -> list[dict]:
+    """[{t_s, agent, event, seen_by, after_s}]: each membership change each process saw;
+    after_s is measured from the injected fault (or None when none was injected)."""
+    out = []
+    for ev in observed:
+        event = "joined" if ev["alive"] else "left"
+        fault = next((f for f in faults if f["agent"] == ev["agent"] and (f["kind"] == "join") == ev["alive"]), None)
+        if fault is None and (ev["alive"] or ev["t_s"] >= mission_end_s - 1e-6):
+            continue  # the ordinary start and end of the mission
+        after = None if fault is None else round(ev["wall_s"] - fault["wall_s"], 3)
+        out.append({"t_s": round(fault["t_s"] if fault else ev["t_s"], 2), "agent": ev["agent"], "event": event,
+                    "seen_by": ev["observer"], "after_s": after})
+    return sorted(out, key=lambda e: (e["t_s"], e["agent"], e["seen_by"]))

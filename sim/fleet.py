@@ -1,0 +1,88 @@
+"""How the simulator's vehicles are commanded: the simulator side of the vehicle link.
+
+A fleet turns what the agents send into each vehicle's control for the next step:
+`direct` flies each agent's published plan exactly (`DirectFleet`, here); `mavlink`
+(`sim.mavlink_fleet`) puts a simulated ArduPlane with its own UDP endpoint in front of
+every vehicle and flies whatever the MAVLink commands say. The simulator asks every
+fleet the same questions; a new fleet is one module plus one entry in `sim.fleets.FLEETS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Protocol
+
+import numpy as np
+
+from kernel.plan import Plan
+from kernel.scenario import Scenario
+from sim.world import ControlFn, World
+
+
+@dataclass(frozen=True, kw_only=True)
+class FleetOptions:
+    host: str = "127.0.0.1"  # where vehicle endpoints bind
+    ports: tuple[int, ...] = ()  # one per vehicle; empty: any free port
+    roll_tau_s: float = 0.5  # the simulated autopilot's roll time constant
+    wait_s: float = 1.0  # lockstep: longest wall wait for a vehicle's command each step
+
+
+class Fleet(Protocol):
+    def announce(self) -> list[str]:
+        """Lines for the launcher: how to reach each vehicle (empty: nothing to reach)."""
+
+    def fly(self, plans: Mapping[str, Plan]) -> None:
+        """The plans each agent currently flies (the simulator's adopted plans)."""
+
+    def controls(self, world: World) -> dict[str, ControlFn]:
+        """Each vehicle's control for the next simulator step."""
+
+    def start(self, world: World) -> None:
+        """The mission starts: first telemetry, now that everyone listens."""
+
+    def after_step(self, world: World, lockstep: bool) -> None:
+        """A step was taken: report it; in lockstep wait (bounded) for the answers."""
+
+    def service(self) -> None:
+        """Handle input while the mission clock stands (waiting for plans or agents)."""
+
+    def counters(self) -> dict[str, dict[str, int]]:
+        """Per-vehicle counters for the run record (empty: none)."""
+
+    def close(self) -> None: ...
+
+
+def _level(t: float) -> np.ndarray:
+    return np.zeros(2)  # straight and level until a plan arrives
+
+
+class DirectFleet:
+    """The simulator flies each agent's plan exactly, within the vehicle's limits."""
+
+    def __init__(self, scenario: Scenario, options: FleetOptions) -> None:
+        self.team = [v.id for v in scenario.vehicles]
+        self.plans: dict[str, Plan] = {}
+
+    def announce(self) -> list[str]:
+        return []
+
+    def fly(self, plans: Mapping[str, Plan]) -> None:
+        self.plans = dict(plans)
+
+    def controls(self, world: World) -> dict[str, ControlFn]:
+        return {vid: (self.plans[vid].control_at if vid in self.plans else _level) for vid in self.team}
+
+    def start(self, world: World) -> None:
+        pass
+
+    def after_step(self, world: World, lockstep: bool) -> None:
+        pass
+
+    def service(self) -> None:
+        pass
+
+    def counters(self) -> dict[str, dict[str, int]]:
+        return {}
+
+    def close(self) -> None:
+        pass

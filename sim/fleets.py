@@ -1,0 +1,17 @@
+"""Every simulator fleet, by name (the `--link` of `cloverleaf launch`; see `sim.fleet`)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from kernel.scenario import Scenario
+from sim.fleet import DirectFleet, Fleet, FleetOptions
+from sim.mavlink_fleet import MavlinkFleet
+
+FLEETS: dict[str, Callable[[Scenario, FleetOptions], Fleet]] = {"direct": DirectFleet, "mavlink": MavlinkFleet}
+
+
+def make_fleet(name: str, scenario: Scenario, options: FleetOptions) -> Fleet:
+    if name not in FLEETS:
+        raise ValueError(f"unknown vehicle link {name!r} for the simulator; known: {', '.join(FLEETS)}")
+    return FLEETS[name](scenario, options)

@@ -1,0 +1,89 @@
+"""The `mavlink` fleet: every vehicle behind a simulated ArduPlane and its UDP endpoint.
+
+Each step the autopilot's inner loop gives the vehicle's control; after the step the
+endpoints send the telemetry that is due, and in lockstep the simulator waits (at most
+`wait_s`) for each engaged bridge's roll command for the new time, so MAVLink runs stay
+reproducible. Outside the mission clock the endpoints keep heartbeats going (1 Hz wall).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Mapping
+
+from kernel.plan import Plan
+from kernel.scenario import Scenario
+from sim.autopilot import Autopilot, InnerLoop
+from sim.fleet import FleetOptions
+from sim.mavlink_endpoint import Home, MavlinkEndpoint
+from sim.world import ControlFn, World
+
+
+class MavlinkFleet:
+    def __init__(self, scenario: Scenario, options: FleetOptions) -> None:
+        if options.ports and len(options.ports) != len(scenario.vehicles):
+            raise ValueError(f"{len(options.ports)} MAVLink ports for {len(scenario.vehicles)} vehicles")
+        self.step_s, self.wait_s = scenario.step_s, options.wait_s
+        loop = InnerLoop(roll_tau_s=options.roll_tau_s)
+        home = Home(scenario.home_lat_deg, scenario.home_lon_deg, scenario.home_alt_m)
+        self.autopilots = {v.id: Autopilot(v.limits, v.initial_state(), v.alt_m, loop) for v in scenario.vehicles}
+        self.endpoints: dict[str, MavlinkEndpoint] = {}
+        try:
+            for i, v in enumerate(scenario.vehicles):
+                port = options.ports[i] if options.ports else 0
+                # system id = vehicle number, as ArduPilot's SYSID_THISMAV of each aircraft
+                self.endpoints[v.id] = MavlinkEndpoint(v.id, i + 1, self.autopilots[v.id], home, options.host, port)
+        except OSError:
+            self.close()
+            raise
+        self._last_beat = 0.0
+
+    def announce(self) -> list[str]:
+        return [f"mavlink {vid} {ep.connection_string} system {ep.sysid}" for vid, ep in self.endpoints.items()]
+
+    def fly(self, plans: Mapping[str, Plan]) -> None:
+        pass  # the plans reach the vehicles only as MAVLink commands from the bridges
+
+    def controls(self, world: World) -> dict[str, ControlFn]:
+        out: dict[str, ControlFn] = {}
+        for vid, ap in self.autopilots.items():  # the autopilot's inner loop, held for one step
+            u = ap.step(world.vehicles[vid].x, world.t_s, self.step_s, world.wind_ne)
+            out[vid] = lambda t, u=u: u
+        return out
+
+    def start(self, world: World) -> None:
+        for vid, ep in self.endpoints.items():
+            ep.next_due_s = {mid: 0.0 for mid in ep.next_due_s}
+            ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
+
+    def after_step(self, world: World, lockstep: bool) -> None:
+        t_ms = int(round(world.t_s * 1000))
+        # wait only for bridges that answered the previous report: one that missed it is
+        # not waited for again until it catches up (a dead agent costs one timeout)
+        recent_ms = t_ms - int(round(2.5 * self.step_s * 1000))
+        waiting = []
+        for vid, ep in self.endpoints.items():
+            sent = ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
+            if sent and lockstep and (ep.last_attitude_target_ms or -10**9) >= recent_ms:
+                waiting.append(ep)
+        deadline = time.monotonic() + self.wait_s
+        while waiting and time.monotonic() < deadline:
+            for ep in waiting:
+                ep.poll(0.002)
+            waiting = [ep for ep in waiting if (ep.last_attitude_target_ms or 0) < t_ms]
+        self.service()
+
+    def service(self) -> None:
+        for ep in self.endpoints.values():
+            ep.poll(0.0)
+        if time.monotonic() - self._last_beat > 1.0:
+            self._last_beat = time.monotonic()
+            for ep in self.endpoints.values():
+                ep.beat()
+
+    def counters(self) -> dict[str, dict[str, int]]:
+        return {vid: dict(vars(ep.counters)) for vid, ep in self.endpoints.items()}
+
+    def close(self) -> None:
+        for ep in self.endpoints.values():
+            ep.close()

@@ -1,0 +1,25 @@
+"""The agents' final status messages turned into the run record's solve statistics."""
+
+from __future__ import annotations
+
+import logging
+from typing import Mapping
+
+from kernel.stats import SolveStats
+from protocol.messages import StatusMsg
+
+log = logging.getLogger(__name__)
+
+
+def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dict[str, SolveStats]:
+    stats = {}
+    for vid in team:
+        st = status.get(vid)
+        if st is None or st.state != "final":
+            log.warning("no final status from %s: its solve statistics are missing", vid)
+            stats[vid] = SolveStats()
+            continue
+        stats[vid] = SolveStats(solve_times_s=[float(x) / 1e3 for x in st.solve_ms],
+                                iterations=[int(x) for x in st.iterations], replans=st.replans,
+                                failed_solves=st.failed_solves, fallbacks=st.fallbacks)
+    return stats
