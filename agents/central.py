@@ -9,8 +9,9 @@ so the scale comparison is between the same problem, decomposed or not.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -111,7 +112,7 @@ class CentralPlanner:
         wind_ne = np.asarray(wind_ne, dtype=float)
         unwrapped = [unwrap_heading(x0s[v]) for v in self.ids]
         guess = []
-        for vid, (x0, _) in zip(self.ids, unwrapped):
+        for vid, (x0, _) in zip(self.ids, unwrapped, strict=True):
             if warm and vid in warm:
                 xs, us = warm[vid].guess_for(t_nodes)
                 xs = align_guess(xs, x0)
@@ -129,7 +130,7 @@ class CentralPlanner:
         w_opt = np.asarray(out.sol["x"]).ravel() if out.sol is not None else np.full(len(w0), np.nan)
         success = out.success and bool(np.all(np.isfinite(w_opt)))
         plans, size = {}, variables_per_vehicle(n)
-        for i, (vid, (x0, turns)) in enumerate(zip(self.ids, unwrapped)):
+        for i, (vid, (x0, turns)) in enumerate(zip(self.ids, unwrapped, strict=True)):
             if not np.all(np.isfinite(w_opt)):  # an evaluation error: the guess, flagged failed
                 states, us = cold_guess(x0, wind_ne, n + 1, seg)
             else:

@@ -50,7 +50,8 @@ def compiled_solver(solver: ca.Function, opts: dict[str, Any]) -> ca.Function:
         finally:
             os.chdir(cwd)
         source = Path(tmp, c_name).read_bytes()
-        key = hashlib.sha256(source + ca.__version__.encode() + " ".join(CC_FLAGS).encode()).hexdigest()[:16]
+        version = str(getattr(ca, "__version__", ""))
+        key = hashlib.sha256(source + version.encode() + " ".join(CC_FLAGS).encode()).hexdigest()[:16]
         lib = cache_dir() / f"dcnlp_{key}.so"
         if not lib.exists():
             log.info("compiling NLP functions to %s (once per problem structure)", lib)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import heapq
 import random
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 class PlanFaults:

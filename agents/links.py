@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
-from agents import mavlink_bridge, mesh_link
 from agents.link import LinkContext, VehicleLink
+from agents.mavlink_bridge import open_link as open_mavlink
+from agents.mesh_link import open_link as open_mesh
 
 LINKS: dict[str, Callable[[LinkContext], VehicleLink]] = {
-    "mesh": mesh_link.open_link,
-    "mavlink": mavlink_bridge.open_link,
+    "mesh": open_mesh,
+    "mavlink": open_mavlink,
 }
 
 

@@ -13,11 +13,13 @@ so GUIDED circles the guided point (over the target) on its own.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pymavlink import mavutil
@@ -85,7 +87,8 @@ class MavlinkBridge:
         hb = None
         while hb is None:
             if time.monotonic() > deadline:
-                raise TimeoutError(f"no heartbeat from {self.cfg.connection} within {self.cfg.heartbeat_timeout_s:.0f} s")
+                raise TimeoutError(
+                    f"no heartbeat from {self.cfg.connection} within {self.cfg.heartbeat_timeout_s:.0f} s")
             self._send("heartbeat_send", M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             hb = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
         self.target_system = hb.get_srcSystem()
@@ -137,7 +140,7 @@ class MavlinkBridge:
                 continue
             self._on_message(msg, now)
 
-    def _on_message(self, msg, now: float) -> None:
+    def _on_message(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self._last_heartbeat = now
@@ -217,7 +220,7 @@ class MavlinkBridge:
         plan = self._plan
         if plan is None or self.mode != GUIDED:
             return
-        x, u = plan.sample(np.array([t_s + self.cfg.roll_lead_s]))
+        _x, u = plan.sample(np.array([t_s + self.cfg.roll_lead_s]))
         roll = float(u[BANK, 0])
         self._send("set_attitude_target_send", int(time_boot_ms) & 0xFFFFFFFF, self.target_system, 1, ROLL_ONLY_MASK,
                    list(roll_to_quaternion(roll)), 0.0, 0.0, 0.0, 0.0)
@@ -243,10 +246,8 @@ class MavlinkBridge:
         self._stop.set()
         if self._reader:
             self._reader.join(timeout=2)
-        try:
+        with contextlib.suppress(Exception):
             self.conn.close()
-        except Exception:
-            pass
 
 
 def open_link(ctx: LinkContext) -> MavlinkBridge:

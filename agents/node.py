@@ -195,7 +195,8 @@ class AgentNode:
         self._publish_plan(plan, cycle, round_, fallback)
 
     def _have_inputs(self, t_s: float) -> bool:
-        return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and all(t in self.tracks for t in self.cfg.targets)
+        fixes = all(t in self.tracks for t in self.cfg.targets)
+        return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and fixes
 
     def _lockstep_step(self) -> None:
         r = self.pending

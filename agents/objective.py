@@ -14,7 +14,8 @@ All functions take CasADi symbols; the order of operations is part of the contra
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import casadi as ca
 
@@ -71,7 +72,7 @@ def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *,
     eight three-UAV starts, lowered the overlap further than the hard minimum did.
     """
     stage = effort_cost(u, accel_max, bank_max, w)
-    for tgt, team_peers in zip(targets, peers):
+    for tgt, team_peers in zip(targets, peers, strict=True):
         stage += distance_cost(x, tgt, w)
         clipped, view = own_view(x, u, alt, tgt, cam, sur)
         stage += w.view * smooth_min([view, team_peers], sur.team_sharpness)
@@ -89,7 +90,7 @@ def team_stage(xs: Sequence[Any], us: Sequence[Any], targets: Sequence[Any], *, 
     stage: Any = 0
     views: list[list[Any]] = [[] for _ in targets]
     clips: list[list[Any]] = [[] for _ in targets]
-    for v, (x, u) in enumerate(zip(xs, us)):
+    for v, (x, u) in enumerate(zip(xs, us, strict=True)):
         stage += effort_cost(u, accel_maxes[v], bank_maxes[v], w)
         for j, tgt in enumerate(targets):
             stage += distance_cost(x, tgt, w)

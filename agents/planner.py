@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -115,7 +116,7 @@ class Planner:
         tr = transcribe(ca.horzcat(x0, X_free), U, wind, seg, m)
         quad = simpson_weights(n, 1.0, m)
         cost = 0
-        for g, (x, u) in enumerate(zip(tr.grid_x, tr.grid_u)):
+        for g, (x, u) in enumerate(zip(tr.grid_x, tr.grid_u, strict=True)):
             targets = [target_at(tracks, j, g * seg / m) for j in range(cfg.n_targets)]
             stage = agent_stage(x, u, targets, [peers[g, j] for j in range(cfg.n_targets)], alt=alt,
                                 accel_max=a_max, bank_max=bank_max, cam=cam, w=w, sur=sur)
@@ -202,7 +203,8 @@ class Planner:
         t_nodes = t0_s + np.arange(self.cfg.n_nodes) * self.cfg.seg_s
         wind_ne = np.asarray(wind_ne, dtype=float)
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(wind_ne))):
-            return self._failed("non-finite initial state or wind", 0.0, np.nan_to_num(x0), t_nodes, np.nan_to_num(wind_ne))
+            return self._failed("non-finite initial state or wind", 0.0, np.nan_to_num(x0), t_nodes,
+                                np.nan_to_num(wind_ne))
         inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm)
         args: dict[str, Any] = dict(x0=inst.w0, p=inst.par, lbx=inst.lbw, ubx=inst.ubw, lbg=self.lbg, ubg=self.ubg)
         if inst.lam is not None:
@@ -221,7 +223,8 @@ class Planner:
             self._last_lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         return PlanResult(out.success, out.status, float(sol["f"]), out.iterations, out.solve_time_s, plan, max_defect)
 
-    def _failed(self, status: str, elapsed: float, x0: np.ndarray, t_nodes: np.ndarray, wind_ne: np.ndarray) -> PlanResult:
+    def _failed(self, status: str, elapsed: float, x0: np.ndarray, t_nodes: np.ndarray,
+                wind_ne: np.ndarray) -> PlanResult:
         xs, us = self.cold_guess(x0, wind_ne)
         plan = Plan(t_nodes, xs, us, (float(wind_ne[0]), float(wind_ne[1])), self.cfg.alt_m, self.cfg.camera)
         return PlanResult(False, status, math.inf, 0, elapsed, plan, math.inf)

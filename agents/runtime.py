@@ -7,14 +7,14 @@ call `replan` with the current state and whatever peer plans they hold.
 from __future__ import annotations
 
 import logging
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-from kernel.models import V, rk4_step
-from kernel.plan import Plan, TargetTrack
 from agents.planner import Planner, PlanResult
 from kernel.config import PlannerConfig
+from kernel.models import V, rk4_step
+from kernel.plan import Plan, TargetTrack
 from kernel.stats import SolveStats
 
 log = logging.getLogger(__name__)

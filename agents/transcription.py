@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from kernel.collocation import hermite_eval, midpoint_control, midpoint_slope, midpoint_state
-from kernel.models import NU, NX, PSI, V, Limits, aircraft_rhs
+from kernel.models import NU, NX, PSI, Limits, V, aircraft_rhs
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,9 @@ class Transcription:
 def transcribe(X: ca.SX, U: ca.SX, wind: ca.SX, seg: Any, samples: int = 2) -> Transcription:
     """Transcription of node states X (4, n+1) and controls U (2, n+1)."""
     n = X.shape[1] - 1
-    rhs = lambda x, u: aircraft_rhs(x, u, wind)  # noqa: E731
+    def rhs(x: Any, u: Any) -> Any:
+        return aircraft_rhs(x, u, wind)
+
     F = [rhs(X[:, i], U[:, i]) for i in range(n + 1)]
     defects, mids, grid_x, grid_u = [], [], [], []
     for i in range(n):

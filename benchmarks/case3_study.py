@@ -16,21 +16,22 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from kernel.plan import Plan  # noqa: E402
 from agents.runtime import PlanningAgent  # noqa: E402
-from kernel.models import BANK, rk4_step, target_in_view_cost  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
+from kernel.models import BANK, rk4_step, target_in_view_cost  # noqa: E402
+from kernel.plan import Plan  # noqa: E402
+from kernel.scenario import load_scenario  # noqa: E402
 
 
 class RecordingAgent(PlanningAgent):
-    problems: dict[float, tuple] = {}
+    problems: ClassVar[dict[float, tuple]] = {}
 
     def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=()):
         RecordingAgent.problems[round(t0_s, 3)] = (x0.copy(), list(tracks), wind_ne.copy())
@@ -92,7 +93,8 @@ def main() -> int:
         print(f"{t0:>5.0f}{horizon_coverage(flown.plan, tracks[0]):>10.2f}{cheapest[0]:>10.2f}{cheapest[1]:>9.2f}"
               f"{best[1]:>10.2f}{best[0]:>10.2f}{len(found):>10}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"scenario": "case3", "starts": args.starts, "rows": rows}, indent=2) + "\n")
+        out = {"scenario": "case3", "starts": args.starts, "rows": rows}
+        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0
 
 

@@ -23,8 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from kernel.scenario import Scenario, load_scenario  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
+from kernel.scenario import Scenario, load_scenario  # noqa: E402
 from sim.summary import summarize  # noqa: E402
 
 ANGLES_DEG = (0, 20, 45, 70, 100, 140, 200, 260)
@@ -75,7 +75,8 @@ def main() -> int:
     for r in rows:
         met = r["coverage"] >= args.floor and r["overlap"] <= args.ceiling
         r["both_met"] = met
-        print(f"{r['angle_deg']:>6g}{r['coverage']:>10.3f}{r['overlap']:>9.3f}{r['failed_solves']:>8}  {'yes' if met else 'no'}")
+        print(f"{r['angle_deg']:>6g}{r['coverage']:>10.3f}{r['overlap']:>9.3f}{r['failed_solves']:>8}"
+              f"  {'yes' if met else 'no'}")
     cov = [r["coverage"] for r in rows]
     ovl = [r["overlap"] for r in rows]
     summary = {

@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from agents.planner import Planner  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
 from recording import RecordingAgent  # noqa: E402  (benchmarks/recording.py)
+
+from agents.planner import Planner  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
+from kernel.scenario import load_scenario  # noqa: E402
 from sim.summary import summarize  # noqa: E402
 
 SCENARIOS = {1: "case2", 2: "case4", 4: "four_uav", 8: "eight_uav"}
@@ -83,7 +83,7 @@ def main() -> int:
             scenario = load_scenario(ROOT / "scenarios" / f"{name}.toml").with_scheme(scheme)
             agents: dict[str, RecordingAgent] = {}
 
-            def factory(vid, cfg, replan_s):
+            def factory(vid, cfg, replan_s, agents=agents):
                 agents[vid] = RecordingAgent(vid, cfg, replan_s)
                 return agents[vid]
 
@@ -104,17 +104,19 @@ def main() -> int:
                   f"  coverage {row['coverage']:.3f}  overlap {row['overlap']:.3f}  failed {row['failed_solves']}"
                   f"  launch wall/sim {wall if wall is None else round(wall, 3)}", flush=True)
     print("solving the recorded per-agent NLPs again, interleaved ...", flush=True)
-    for row, again in zip(rows, resolve_interleaved(recorded)):
+    for row, again in zip(rows, resolve_interleaved(recorded), strict=True):
         if row["scheme"] == "central":
             continue
         ms, its = again["ms"], again["iterations"]
         row.update(solve_ms_median=float(np.median(ms)), solve_ms_p95=float(np.percentile(ms, 95)),
                    iterations_median=float(np.median(its)), ms_per_iteration=float(np.sum(ms) / max(np.sum(its), 1)))
     print()
-    print(f"{'N':>3} {'scheme':<11}{'med ms':>9}{'p95 ms':>9}{'med it':>7}{'ms/it':>7}{'coverage':>10}{'overlap':>9}{'wall/sim s':>11}")
+    print(f"{'N':>3} {'scheme':<11}{'med ms':>9}{'p95 ms':>9}{'med it':>7}{'ms/it':>7}{'coverage':>10}"
+          f"{'overlap':>9}{'wall/sim s':>11}")
     for r in rows:
         w = "—" if r["wall_per_sim_s"] is None else f"{r['wall_per_sim_s']:.3f}"
-        it = f"{r['iterations_median']:>7.0f}{r['ms_per_iteration']:>7.3f}" if "iterations_median" in r else f"{'—':>7}{'—':>7}"
+        it = (f"{r['iterations_median']:>7.0f}{r['ms_per_iteration']:>7.3f}" if "iterations_median" in r
+              else f"{'—':>7}{'—':>7}")
         print(f"{r['n']:>3} {r['scheme']:<11}{r['solve_ms_median']:>9.2f}{r['solve_ms_p95']:>9.2f}{it}"
               f"{r['coverage']:>10.3f}{r['overlap']:>9.3f}{w:>11}")
 
@@ -147,7 +149,8 @@ def main() -> int:
         for scheme, marker in (("sequential", "o-"), ("consensus", "s-"), ("central", "^--")):
             pts = sorted((r["n"], r["solve_ms_median"]) for r in rows if r["scheme"] == scheme)
             if pts:
-                ax.loglog(*zip(*pts), marker, label=f"{scheme} ({'joint' if scheme == 'central' else 'per agent'})")
+                kind = "joint" if scheme == "central" else "per agent"
+                ax.loglog(*zip(*pts, strict=True), marker, label=f"{scheme} ({kind})")
         ax.axhline(2000.0, color="gray", ls=":", lw=1)
         ax.text(1.05, 2100.0, "replan period 2 s", color="gray", fontsize=8)
         ax.set_xlabel("UAVs in the team, N")

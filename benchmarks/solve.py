@@ -20,19 +20,20 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
-import time
-import warnings
-from pathlib import Path
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.planner import Planner  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
 from recording import RecordingAgent  # noqa: E402  (benchmarks/recording.py)
+
+from agents.planner import Planner  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
+from kernel.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,7 +58,8 @@ def slsqp_solve(planner: Planner, inst) -> tuple[float, bool, int]:
     if not eq.all():
         cons.append({"type": "ineq", "fun": lambda w: np.concatenate(
             [g(w)[~eq] - planner.lbg[~eq], planner.ubg[~eq] - g(w)[~eq]])})
-    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None) for lo, hi in zip(inst.lbw, inst.ubw)]
+    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+              for lo, hi in zip(inst.lbw, inst.ubw, strict=True)]
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -100,7 +102,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     ap.add_argument("--cases", default="case2,case4")
-    ap.add_argument("--slsqp-every", type=int, default=5, help="solve every N-th recorded NLP with SLSQP too (0: never)")
+    ap.add_argument("--slsqp-every", type=int, default=5,
+                    help="solve every N-th recorded NLP with SLSQP too (0: never)")
     args = ap.parse_args()
     rows = [bench_case(c, args.slsqp_every) for c in args.cases.split(",")]
     print(f"{'case':<7}{'solves':>7}{'failed':>7}{'med ms':>8}{'p95 ms':>8}{'max ms':>8}{'med it':>7}"
@@ -121,7 +124,8 @@ def main() -> int:
         "speedup": float(np.median(sl) / np.median(pi)) if sl else None,
         "cases": rows,
     }
-    print(f"overall: median {med:.2f} ms, worst-case p95 {p95:.2f} ms, SLSQP/IPOPT {summary['speedup'] or float('nan'):.1f}x")
+    speedup = summary["speedup"] or float("nan")
+    print(f"overall: median {med:.2f} ms, worst-case p95 {p95:.2f} ms, SLSQP/IPOPT {speedup:.1f}x")
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
     return 0

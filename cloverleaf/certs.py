@@ -33,7 +33,7 @@ def _write_key(key: ec.EllipticCurvePrivateKey, path: Path) -> None:
 
 def make_ca(out: Path, cn: str = "cloverleaf-test-ca") -> tuple[x509.Certificate, ec.EllipticCurvePrivateKey]:
     key = ec.generate_private_key(ec.SECP256R1())
-    now = dt.datetime.now(dt.timezone.utc)
+    now = dt.datetime.now(dt.UTC)
     cert = (x509.CertificateBuilder().subject_name(_name(cn)).issuer_name(_name(cn)).public_key(key.public_key())
             .serial_number(x509.random_serial_number()).not_valid_before(now - dt.timedelta(minutes=5))
             .not_valid_after(now + dt.timedelta(days=365))
@@ -51,7 +51,7 @@ def make_ca(out: Path, cn: str = "cloverleaf-test-ca") -> tuple[x509.Certificate
 def make_cert(out: Path, cn: str, ca: x509.Certificate, ca_key: ec.EllipticCurvePrivateKey,
               hosts: tuple[str, ...] = ("localhost", "127.0.0.1")) -> None:
     key = ec.generate_private_key(ec.SECP256R1())
-    now = dt.datetime.now(dt.timezone.utc)
+    now = dt.datetime.now(dt.UTC)
     sans: list[x509.GeneralName] = []
     for h in hosts:
         try:
@@ -70,7 +70,8 @@ def make_cert(out: Path, cn: str, ca: x509.Certificate, ca_key: ec.EllipticCurve
     _write_key(key, out / f"{cn}-key.pem")
 
 
-def make_mission_certs(out_dir: str | Path, names: list[str], hosts: tuple[str, ...] = ("localhost", "127.0.0.1")) -> Path:
+def make_mission_certs(out_dir: str | Path, names: list[str],
+                       hosts: tuple[str, ...] = ("localhost", "127.0.0.1")) -> Path:
     out = Path(out_dir)
     ca, ca_key = make_ca(out)
     for cn in names:

@@ -9,11 +9,11 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
-from coordinator import scheme_names
 from cloverleaf.commands import cmd_agent, cmd_certs, cmd_launch, cmd_report, cmd_router, cmd_run, cmd_sim
-from kernel.scenario import ScenarioError
+from coordinator import scheme_names
+from kernel.tables import ScenarioError
 
 log = logging.getLogger("cloverleaf")
 
@@ -145,7 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--stale-after", type=float, default=10.0, metavar="S",
                        help="ignore a peer plan that started more than S mission seconds ago")
     agent.add_argument("--plan-loss", type=float, default=0.0, metavar="P", help="fault injection: drop received plans")
-    agent.add_argument("--plan-delay", type=float, default=0.0, metavar="S", help="fault injection: delay received plans")
+    agent.add_argument("--plan-delay", type=float, default=0.0, metavar="S",
+                       help="fault injection: delay received plans")
     agent.add_argument("--event-log", metavar="FILE", help="append one JSON record per event")
     agent.add_argument("--mavlink", metavar="CONNECTION",
                        help="fly through an autopilot: a pymavlink connection string (udpout:HOST:PORT, udpin:..., "

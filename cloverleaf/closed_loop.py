@@ -8,14 +8,16 @@ compared with; it uses the same planner, scheme and simulator code.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable, Sequence
 
-from kernel.plan import Plan
+import numpy as np
+
 from agents.central import CentralPlanner
 from agents.runtime import PlanningAgent
-from kernel.stats import SolveStats
 from coordinator import make_scheme
+from kernel.plan import Plan, TargetTrack
 from kernel.scenario import Scenario
+from kernel.stats import SolveStats
 from sim.record import Recorder, RunRecord
 from sim.world import World
 
@@ -37,8 +39,8 @@ def run_closed_loop(
     central = CentralAgent(scenario) if scheme.joint else None
     rec = Recorder(world)
     rec.sample()
-    steps_per_cycle = int(round(ps.replan_s / scenario.step_s))
-    n_steps = int(round(scenario.duration_s / scenario.step_s))
+    steps_per_cycle = round(ps.replan_s / scenario.step_s)
+    n_steps = round(scenario.duration_s / scenario.step_s)
     plans: dict[str, Plan] = {}
     first_plans: dict[str, Plan] = {}
 
@@ -46,7 +48,7 @@ def run_closed_loop(
     while step < n_steps:
         t0, tracks = world.t_s, world.tracks()
 
-        def solve(aid: str, peers: list[Plan]) -> Plan:
+        def solve(aid: str, peers: Sequence[Plan], t0: float = t0, tracks: list[TargetTrack] = tracks) -> Plan:
             return agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers)
 
         if central is not None:
@@ -78,7 +80,8 @@ class CentralAgent:
         self.last_good: dict[str, Plan] | None = None
         self.stats = SolveStats()
 
-    def replan(self, x0s: dict, t0_s: float, tracks: list, wind_ne) -> dict[str, Plan]:
+    def replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: list[TargetTrack],
+               wind_ne: np.ndarray) -> dict[str, Plan]:
         res = self.planner.solve(x0s, t0_s, tracks, wind_ne, warm=self.last_good)
         st = self.stats
         st.replans += 1

@@ -16,7 +16,8 @@ from typing import Any
 
 from cloverleaf.text import format_summary, membership_summary
 from coordinator import scheme_names
-from kernel.scenario import ScenarioError, load_scenario
+from kernel.scenario import load_scenario
+from kernel.tables import ScenarioError
 
 log = logging.getLogger("cloverleaf")
 
@@ -168,10 +169,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from cloverleaf.launch import LaunchConfig, LaunchError, launch
+    from cloverleaf.launch import Fault, LaunchConfig, LaunchError, launch
     from sim.summary import summarize
-
-    from cloverleaf.launch import Fault
 
     faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,

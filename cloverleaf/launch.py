@@ -9,6 +9,7 @@ as `cloverleaf run` does.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -23,9 +24,10 @@ from pathlib import Path
 from typing import Any
 
 from cloverleaf.processes import PARENT_ENV
-from kernel.eventlog import last_record
 from coordinator import make_scheme, scheme_names
-from kernel.scenario import ScenarioError, load_scenario
+from kernel.eventlog import last_record
+from kernel.scenario import load_scenario
+from kernel.tables import ScenarioError
 
 log = logging.getLogger(__name__)
 
@@ -37,7 +39,7 @@ class Fault:
     t_s: float
 
     @staticmethod
-    def parse(kind: str, text: str) -> "Fault":
+    def parse(kind: str, text: str) -> Fault:
         agent, sep, when = text.partition("@")
         try:
             t = float(when)
@@ -76,13 +78,11 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
         return int(s.getsockname()[1])
 
 
-def _stop_all(procs: list[subprocess.Popen], grace_s: float) -> None:
+def _stop_all(procs: list[subprocess.Popen[Any]], grace_s: float) -> None:
     for p in procs:
         if p.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 p.send_signal(signal.SIGTERM)
-            except ProcessLookupError:
-                pass
     deadline = time.monotonic() + grace_s
     for p in procs:
         try:
@@ -103,7 +103,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         scenario = scenario.with_scheme(cfg.scheme, scheme_names())
     scheme = scenario.planner.scheme
     if not make_scheme(scheme).distributed:
-        raise LaunchError(f"the {scheme} scheme needs every aircraft in one process: use `cloverleaf run --scheme {scheme}`")
+        raise LaunchError(f"the {scheme} scheme needs every aircraft in one process: "
+                          f"use `cloverleaf run --scheme {scheme}`")
     ids = [v.id for v in scenario.vehicles]
     for f in cfg.faults:
         if f.agent not in ids:
@@ -123,15 +124,15 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     common = ["--mission", mission, "--clock", cfg.clock, "--scheme", scheme]
     if cfg.tls_dir:
         common += ["--tls", str(cfg.tls_dir)]
-    sim_cmd = base + ["sim", cfg.scenario, *common, "--listen", endpoint, "--speed", str(cfg.speed),
-                      "--record", str(record_file), "--progress", "--event-log", str(logs / "sim.jsonl")]
+    sim_cmd = [*base, "sim", cfg.scenario, *common, "--listen", endpoint, "--speed", str(cfg.speed),
+               "--record", str(record_file), "--progress", "--event-log", str(logs / "sim.jsonl")]
     for a, t in sorted(late.items()):
         sim_cmd += ["--late", f"{a}@{t:g}"]
     udp_ports = [free_port(socket.SOCK_DGRAM) for _ in scenario.vehicles] if cfg.link == "mavlink" else []
     if udp_ports:
         sim_cmd += ["--mavlink-ports", ",".join(map(str, udp_ports))]
     env = {**os.environ, PARENT_ENV: str(os.getpid())}
-    procs: list[subprocess.Popen] = []
+    procs: list[subprocess.Popen[Any]] = []
     names: dict[int, str] = {}
     interrupted = threading.Event()
 
@@ -156,8 +157,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
                 raise LaunchError("simulator did not become ready within 60 s")
         agent_cmds = {}
         for i, v in enumerate(scenario.vehicles):
-            cmd = base + ["agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint,
-                          "--event-log", str(logs / f"{v.id}.jsonl")]
+            cmd = [*base, "agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint,
+                   "--event-log", str(logs / f"{v.id}.jsonl")]
             if udp_ports:
                 cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}"]
             if cfg.plan_loss:
@@ -165,7 +166,7 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             if cfg.plan_delay_s:
                 cmd += ["--plan-delay", str(cfg.plan_delay_s)]
             agent_cmds[v.id] = cmd
-        by_agent: dict[str, subprocess.Popen] = {}
+        by_agent: dict[str, subprocess.Popen[Any]] = {}
 
         def start_agent(vid: str) -> None:
             p = subprocess.Popen(agent_cmds[vid], env=env)
@@ -209,10 +210,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             bar.close()
         for p in procs:  # a frozen agent must be thawed to hear its SIGTERM
             if p.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     p.send_signal(signal.SIGCONT)
-                except ProcessLookupError:
-                    pass
         _stop_all(procs, cfg.grace_s)
         for s, h in old.items():
             signal.signal(s, h)

@@ -14,9 +14,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 from agents.link import LinkContext, VehicleLink
 from agents.links import open_link
@@ -97,7 +97,8 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
         transport.close()
 
 
-def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str, link_ctx: Callable[[Transport], LinkContext]) -> int:
+def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
+                link_ctx: Callable[[Transport], LinkContext]) -> int:
     """One agent on the mesh, flying its vehicle through the link `link_name`
     (`agents.links`); `link_ctx(transport)` says where the vehicle is."""
     transport = ZenohTransport(mesh.settings())

@@ -30,11 +30,13 @@ def format_summary(summary: dict[str, Any]) -> str:
         )
     if "window" in summary:
         w = summary["window"]
-        lines.append(f"  window {w['from_s']:g}–{w['to_s']:g} s: coverage {w['coverage']:.3f} overlap {w['overlap']:.3f}")
+        lines.append(f"  window {w['from_s']:g}–{w['to_s']:g} s: coverage {w['coverage']:.3f}"
+                     f" overlap {w['overlap']:.3f}")
     return "\n".join(lines)
 
 
-def membership_summary(observed: list[dict], faults: list[dict], mission_end_s: float = float("inf")) -> list[dict]:
+def membership_summary(observed: list[dict[str, Any]], faults: list[dict[str, Any]],
+                       mission_end_s: float = float("inf")) -> list[dict[str, Any]]:
     """[{t_s, agent, event, seen_by, after_s}]: each membership change each process saw;
     after_s is measured from the injected fault (or None when none was injected)."""
     out = []

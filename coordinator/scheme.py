@@ -13,8 +13,9 @@ registry (`coordinator.registry`) finds them by their `name`.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Mapping, Sequence
+from typing import ClassVar
 
 from kernel.plan import Plan
 

@@ -7,7 +7,8 @@ reconstructs exactly the trajectory the sender optimised.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -55,7 +56,7 @@ def simpson_weights(n_segments: int, seg_s: float, samples: int = 2) -> np.ndarr
     return w
 
 
-def hermite_eval(x_i: np.ndarray, x_j: np.ndarray, f_i: np.ndarray, f_j: np.ndarray, seg_s: float, tau: np.ndarray) -> np.ndarray:
+def hermite_eval(x_i: Any, x_j: Any, f_i: Any, f_j: Any, seg_s: Any, tau: Any) -> Any:
     """Cubic Hermite state at fraction `tau` in [0, 1] of a segment (NumPy, broadcasting)."""
     h00 = 2 * tau**3 - 3 * tau**2 + 1
     h10 = tau**3 - 2 * tau**2 + tau

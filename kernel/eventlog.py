@@ -12,7 +12,8 @@ from typing import Any
 class EventLog:
     def __init__(self, path: str | Path | None, process: str) -> None:
         self.process = process
-        self._f = open(path, "a", buffering=1) if path else None  # line-buffered
+        # line-buffered, open for the process's life; closed by close()
+        self._f = open(path, "a", buffering=1) if path else None  # noqa: SIM115
 
     def write(self, event: str, **fields: Any) -> None:
         if self._f is None:
@@ -34,7 +35,8 @@ def last_record(path: str | Path) -> dict[str, Any] | None:
         return None
     for line in reversed(lines):
         try:
-            return json.loads(line)
+            record: dict[str, Any] = json.loads(line)
+            return record
         except json.JSONDecodeError:
             continue
     return None

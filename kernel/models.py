@@ -8,8 +8,9 @@ home point, metres, seconds, radians; heading from North clockwise; bank right-w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Sequence, TypeVar
+from typing import Any, TypeVar
 
 import casadi as ca
 import numpy as np
@@ -57,7 +58,7 @@ class Packed:
     def unpack(cls: type[_P], values: Sequence[Any]) -> _P:
         if len(values) != cls.size():
             raise ValueError(f"{cls.__name__} packs {cls.size()} numbers, got {len(values)}")
-        return cls(**dict(zip(cls.names(), values)))
+        return cls(**dict(zip(cls.names(), values, strict=True)))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,7 +114,8 @@ def rk4_step(x: np.ndarray, u_of_t: Any, t_s: float, dt_s: float, wind_ne: np.nd
     k2 = aircraft_rhs(x + 0.5 * dt_s * k1, um, wind_ne)
     k3 = aircraft_rhs(x + 0.5 * dt_s * k2, um, wind_ne)
     k4 = aircraft_rhs(x + dt_s * k3, u1, wind_ne)
-    return x + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out: np.ndarray = x + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return out
 
 
 # ----------------------------------------------------------------------------- camera

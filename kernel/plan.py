@@ -53,7 +53,8 @@ class Plan:
     def __post_init__(self) -> None:
         n = len(self.t_s)
         if self.states.shape != (n, NX) or self.controls.shape != (n, NU):
-            raise ValueError(f"plan shapes disagree: t {self.t_s.shape}, x {self.states.shape}, u {self.controls.shape}")
+            raise ValueError(
+                f"plan shapes disagree: t {self.t_s.shape}, x {self.states.shape}, u {self.controls.shape}")
 
     @property
     def start_s(self) -> float:
@@ -64,7 +65,8 @@ class Plan:
         return float(self.t_s[-1])
 
     def _slopes(self) -> np.ndarray:
-        return aircraft_rhs(self.states.T, self.controls.T, np.asarray(self.wind_ne_m_s)).T
+        slopes: np.ndarray = aircraft_rhs(self.states.T, self.controls.T, np.asarray(self.wind_ne_m_s)).T
+        return slopes
 
     def sample(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """States (4, m) and controls (2, m) at times inside the plan (clamped at its ends)."""

@@ -9,18 +9,16 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from kernel.config import PlannerConfig, Weights
 from kernel.models import Camera, Limits, Surrogate
-
-
-class ScenarioError(ValueError):
-    """A scenario file is malformed; the message names the field and the problem."""
+from kernel.tables import ScenarioError, Table, non_negative, positive, within
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -74,7 +72,7 @@ class Scenario:
     home_lat_deg: float = 40.7934
     home_lon_deg: float = -77.8600
     home_alt_m: float = 350.0
-    raw: dict = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
+    raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:
@@ -108,104 +106,13 @@ class Scenario:
         return replace(self, planner=replace(self.planner, scheme=scheme))
 
 
-# ------------------------------------------------------------------------ validation
-
-
-class _Table:
-    """A TOML table being read; remembers its path and which keys were used."""
-
-    def __init__(self, data: Any, path: str, source: str) -> None:
-        if not isinstance(data, dict):
-            raise ScenarioError(f"{source}: {path or 'file'}: must be a table, got {type(data).__name__}")
-        self.data, self.path, self.source, self.used = data, path, source, set()
-
-    def _where(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def error(self, key: str, problem: str) -> ScenarioError:
-        return ScenarioError(f"{self.source}: {self._where(key)}: {problem}")
-
-    def num(self, key: str, default: float | None = None, check: Callable[[float], str | None] | None = None) -> float:
-        self.used.add(key)
-        if key not in self.data:
-            if default is None:
-                raise self.error(key, "is required")
-            return default
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise self.error(key, f"must be finite, got {value!r}")
-        problem = check(float(value)) if check else None
-        if problem:
-            raise self.error(key, f"{problem}, got {value!r}")
-        return float(value)
-
-    def integer(self, key: str, default: int, lo: int, hi: int) -> int:
-        self.used.add(key)
-        value = self.data.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"must be an integer, got {value!r}")
-        if not lo <= value <= hi:
-            raise self.error(key, f"must be within [{lo}, {hi}], got {value!r}")
-        return value
-
-    def boolean(self, key: str, default: bool) -> bool:
-        self.used.add(key)
-        value = self.data.get(key, default)
-        if not isinstance(value, bool):
-            raise self.error(key, f"must be true or false, got {value!r}")
-        return value
-
-    def text(self, key: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
-        self.used.add(key)
-        if key not in self.data:
-            if default is None:
-                raise self.error(key, "is required")
-            return default
-        value = self.data[key]
-        if not isinstance(value, str) or not value:
-            raise self.error(key, f"must be a non-empty string, got {value!r}")
-        if choices and value not in choices:
-            raise self.error(key, f"must be one of {list(choices)}, got {value!r}")
-        return value
-
-    def table(self, key: str) -> _Table:
-        self.used.add(key)
-        return _Table(self.data.get(key, {}), self._where(key), self.source)
-
-    def tables(self, key: str) -> list[_Table]:
-        self.used.add(key)
-        items = self.data.get(key)
-        if not isinstance(items, list) or not items:
-            raise self.error(key, "must be a non-empty array of tables ([[" + key + "]])")
-        return [_Table(item, f"{self._where(key)}[{i}]", self.source) for i, item in enumerate(items)]
-
-    def done(self) -> None:
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            raise self.error(extra[0], f"unknown key (known here: {sorted(self.used)})")
-
-
-def _positive(v: float) -> str | None:
-    return None if v > 0 else "must be > 0"
-
-
-def _non_negative(v: float) -> str | None:
-    return None if v >= 0 else "must be >= 0"
-
-
-def _within(lo: float, hi: float) -> Callable[[float], str | None]:
-    return lambda v: None if lo <= v <= hi else f"must be within [{lo:g}, {hi:g}]"
-
-
-def _limits(t: _Table) -> Limits:
+def _limits(t: Table) -> Limits:
     d = Limits()
     lim = Limits(
-        speed_min_m_s=t.num("speed_min_m_s", d.speed_min_m_s, _positive),
-        speed_max_m_s=t.num("speed_max_m_s", d.speed_max_m_s, _positive),
-        accel_max_m_s2=t.num("accel_max_m_s2", d.accel_max_m_s2, _positive),
-        bank_max_rad=math.radians(t.num("bank_max_deg", math.degrees(d.bank_max_rad), _within(1.0, 60.0))),
+        speed_min_m_s=t.num("speed_min_m_s", d.speed_min_m_s, positive),
+        speed_max_m_s=t.num("speed_max_m_s", d.speed_max_m_s, positive),
+        accel_max_m_s2=t.num("accel_max_m_s2", d.accel_max_m_s2, positive),
+        bank_max_rad=math.radians(t.num("bank_max_deg", math.degrees(d.bank_max_rad), within(1.0, 60.0))),
     )
     t.done()
     if lim.speed_max_m_s <= lim.speed_min_m_s:
@@ -213,27 +120,27 @@ def _limits(t: _Table) -> Limits:
     return lim
 
 
-def _camera(t: _Table) -> Camera:
+def _camera(t: Table) -> Camera:
     d = Camera()
-    cam = Camera(**{name: t.num(name, getattr(d, name), _positive) for name in Camera.names()})
+    cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names()})
     t.done()
     return cam
 
 
-def _vehicle(t: _Table) -> VehicleSpec:
+def _vehicle(t: Table) -> VehicleSpec:
     vid = t.text("id")
-    alt = t.num("alt_m", 91.44, _positive)
+    alt = t.num("alt_m", 91.44, positive)
     limits = _limits(t.table("limits"))
     camera = _camera(t.table("camera"))
     init = t.table("initial")
-    speed_ok = _within(limits.speed_min_m_s, limits.speed_max_m_s)
+    speed_ok = within(limits.speed_min_m_s, limits.speed_max_m_s)
     spec = VehicleSpec(
         id=vid,
         alt_m=alt,
         north_m=init.num("north_m"),
         east_m=init.num("east_m"),
         speed_m_s=init.num("speed_m_s", check=speed_ok),
-        heading_rad=math.radians(init.num("heading_deg", 0.0, _within(-360.0, 360.0))),
+        heading_rad=math.radians(init.num("heading_deg", 0.0, within(-360.0, 360.0))),
         limits=limits,
         camera=camera,
     )
@@ -242,7 +149,7 @@ def _vehicle(t: _Table) -> VehicleSpec:
     return spec
 
 
-def _target(t: _Table) -> TargetSpec:
+def _target(t: Table) -> TargetSpec:
     spec = TargetSpec(
         id=t.text("id"),
         north_m=t.num("north_m", 0.0),
@@ -254,42 +161,42 @@ def _target(t: _Table) -> TargetSpec:
     return spec
 
 
-def _weights(t: _Table) -> Weights:
+def _weights(t: Table) -> Weights:
     d = Weights()
     w = Weights(
-        accel=t.num("accel", d.accel, _non_negative),
-        bank=t.num("bank", d.bank, _non_negative),
-        distance=t.num("distance", d.distance, _non_negative),
-        distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, _positive),
-        view=t.num("view", d.view, _non_negative),
-        overlap=t.num("overlap", d.overlap, _non_negative),
+        accel=t.num("accel", d.accel, non_negative),
+        bank=t.num("bank", d.bank, non_negative),
+        distance=t.num("distance", d.distance, non_negative),
+        distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, positive),
+        view=t.num("view", d.view, non_negative),
+        overlap=t.num("overlap", d.overlap, non_negative),
     )
     t.done()
     return w
 
 
-def _surrogate(t: _Table) -> Surrogate:
+def _surrogate(t: Table) -> Surrogate:
     d = Surrogate()
     s = Surrogate(
-        max_sharpness=t.num("max_sharpness", d.max_sharpness, _positive),
-        clip_sharpness=t.num("clip_sharpness", d.clip_sharpness, _positive),
-        team_sharpness=t.num("team_sharpness", d.team_sharpness, _positive),
-        depth_eps_m2=t.num("depth_eps_m2", d.depth_eps_m2, _positive),
-        guide=t.num("guide", d.guide, _non_negative),
+        max_sharpness=t.num("max_sharpness", d.max_sharpness, positive),
+        clip_sharpness=t.num("clip_sharpness", d.clip_sharpness, positive),
+        team_sharpness=t.num("team_sharpness", d.team_sharpness, positive),
+        depth_eps_m2=t.num("depth_eps_m2", d.depth_eps_m2, positive),
+        guide=t.num("guide", d.guide, non_negative),
     )
     t.done()
     return s
 
 
-def _planner(t: _Table, schemes: Sequence[str] | None) -> PlannerSettings:
+def _planner(t: Table, schemes: Sequence[str] | None) -> PlannerSettings:
     d = PlannerSettings()
     p = PlannerSettings(
-        horizon_s=t.num("horizon_s", d.horizon_s, _within(1.0, 120.0)),
+        horizon_s=t.num("horizon_s", d.horizon_s, within(1.0, 120.0)),
         segments=t.integer("segments", d.segments, 2, 100),
-        replan_s=t.num("replan_s", d.replan_s, _within(0.1, 60.0)),
+        replan_s=t.num("replan_s", d.replan_s, within(0.1, 60.0)),
         scheme=t.text("scheme", d.scheme, tuple(schemes) if schemes is not None else None),
         consensus_rounds=t.integer("consensus_rounds", d.consensus_rounds, 1, 10),
-        max_wall_s=t.num("max_wall_s", d.max_wall_s, _within(0.001, 60.0)),
+        max_wall_s=t.num("max_wall_s", d.max_wall_s, within(0.001, 60.0)),
         max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
         midpoint_speed_limits=t.boolean("midpoint_speed_limits", d.midpoint_speed_limits),
         samples_per_segment=t.integer("samples_per_segment", d.samples_per_segment, 2, 16),
@@ -307,19 +214,19 @@ def _planner(t: _Table, schemes: Sequence[str] | None) -> PlannerSettings:
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Sequence[str] | None = None) -> Scenario:
     """A validated scenario; `schemes` are the scheme names to accept (the coordinator's
     registry, passed in from above: the kernel does not know the schemes)."""
-    top = _Table(data, "", source)
+    top = Table(data, "", source)
     name = top.text("name", Path(source).stem)
-    duration = top.num("duration_s", check=_within(0.1, 86400.0))
+    duration = top.num("duration_s", check=within(0.1, 86400.0))
     sim = top.table("sim")
-    step = sim.num("step_s", 0.1, _within(0.001, 0.1))
+    step = sim.num("step_s", 0.1, within(0.001, 0.1))
     sim.done()
     wind = top.table("wind")
     wind_ne = (wind.num("north_m_s", 0.0), wind.num("east_m_s", 0.0))
     wind.done()
     home = top.table("home")
     home_vals = dict(
-        home_lat_deg=home.num("lat_deg", 40.7934, _within(-90.0, 90.0)),
-        home_lon_deg=home.num("lon_deg", -77.8600, _within(-180.0, 180.0)),
+        home_lat_deg=home.num("lat_deg", 40.7934, within(-90.0, 90.0)),
+        home_lon_deg=home.num("lon_deg", -77.8600, within(-180.0, 180.0)),
         home_alt_m=home.num("alt_m", 350.0),
     )
     home.done()

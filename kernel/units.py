@@ -15,7 +15,7 @@ EARTH_RADIUS_M = 6_378_137.0
 def ned_to_global_e7(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float) -> tuple[int, int]:
     lat = home_lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
     lon = home_lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg))))
-    return int(round(lat * 1e7)), int(round(lon * 1e7))
+    return round(lat * 1e7), round(lon * 1e7)
 
 
 def global_e7_to_ned(lat_e7: int, lon_e7: int, home_lat_deg: float, home_lon_deg: float) -> tuple[float, float]:
@@ -25,7 +25,7 @@ def global_e7_to_ned(lat_e7: int, lon_e7: int, home_lat_deg: float, home_lon_deg
 
 
 def m_to_mm(x_m: float) -> int:
-    return int(round(x_m * 1000.0))
+    return round(x_m * 1000.0)
 
 
 def mm_to_m(x_mm: int) -> float:
@@ -33,7 +33,7 @@ def mm_to_m(x_mm: int) -> float:
 
 
 def m_s_to_cm_s(v: float) -> int:
-    return int(round(v * 100.0))
+    return round(v * 100.0)
 
 
 def cm_s_to_m_s(v: int) -> float:
@@ -42,7 +42,7 @@ def cm_s_to_m_s(v: int) -> float:
 
 def heading_rad_to_cdeg(psi_rad: float) -> int:
     """Heading in [0, 36000) centidegrees, as GLOBAL_POSITION_INT.hdg wants it."""
-    return int(round(math.degrees(psi_rad) * 100.0)) % 36000
+    return round(math.degrees(psi_rad) * 100.0) % 36000
 
 
 def cdeg_to_heading_rad(hdg_cdeg: int) -> float:

@@ -12,8 +12,9 @@ golden files under tests/golden/ keep it decodable.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import fields
-from typing import Any, Callable
+from typing import Any
 
 import msgpack
 import numpy as np
@@ -56,7 +57,8 @@ def encode(msg: Message) -> bytes:
     body: dict[str, Any] = {"v": VERSION, "type": name}
     for f in fields(msg):
         body[f.name] = _plain(getattr(msg, f.name))
-    return msgpack.packb(body, use_bin_type=True)
+    packed: bytes = msgpack.packb(body, use_bin_type=True)
+    return packed
 
 
 # ---------------------------------------------------------------------------- decode
@@ -93,14 +95,14 @@ def _text(name: str, v: Any) -> str:
         raise ProtocolError(f"field {name!r} must be a string, got {type(v).__name__}")
     if len(v) > MAX_TEXT:
         raise ProtocolError(f"field {name!r} longer than {MAX_TEXT} characters")
-    return v
+    return str(v)
 
 
 def _ident(name: str, v: Any) -> str:
-    v = _text(name, v)
-    if not v or not all(c.isalnum() or c in "_-" for c in v):
-        raise ProtocolError(f"field {name!r} must be a non-empty identifier [A-Za-z0-9_-], got {v!r}")
-    return v
+    text = _text(name, v)
+    if not text or not all(c.isalnum() or c in "_-" for c in text):
+        raise ProtocolError(f"field {name!r} must be a non-empty identifier [A-Za-z0-9_-], got {text!r}")
+    return text
 
 
 def _array(name: str, v: Any, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -110,7 +112,7 @@ def _array(name: str, v: Any, shape: tuple[int | None, ...]) -> np.ndarray:
         arr = np.array(v, dtype=float)
     except (TypeError, ValueError):
         raise ProtocolError(f"field {name!r} is not a numeric array of shape {shape}") from None
-    if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape)):
+    if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape, strict=True)):
         raise ProtocolError(f"field {name!r} has shape {arr.shape}, expected {shape}")
     if any(isinstance(x, bool) for x in np.ravel(np.array(v, dtype=object))):
         raise ProtocolError(f"field {name!r} contains booleans")
@@ -211,4 +213,5 @@ def decode(data: bytes) -> Message:
     values = {k: check(k, raw[k]) for k, check in spec.items()}
     values.update({k: check(k, raw[k]) for k, check in optional.items() if k in raw})
     _semantic(name, values)
-    return TYPES[name](**values)
+    msg: Message = TYPES[name](**values)
+    return msg

@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 import queue
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from protocol.codec import ProtocolError, decode
 from protocol.keys import Keys

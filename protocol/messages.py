@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kernel.plan import Plan, TargetTrack, VehicleState
 from kernel.models import Camera
+from kernel.plan import Plan, TargetTrack, VehicleState
 
 AGENT_STATES = ("starting", "ready", "planning", "final", "stopping")
 

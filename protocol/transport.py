@@ -6,7 +6,8 @@ hold a liveliness token. Production uses `protocol.zenoh_transport`; unit tests 
 from __future__ import annotations
 
 import threading
-from typing import Callable, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
 Callback = Callable[[str, bytes], None]
 LivelinessCallback = Callable[[str, bool], None]  # (key, alive)
@@ -86,7 +87,7 @@ class MemoryTransport:
         self.bus.add(key_expr, lambda k, p: None if self.closed else callback(k, p))
 
     def declare_token(self, key: str) -> None:
-        self._tokens = getattr(self, "_tokens", []) + [key]
+        self._tokens = [*getattr(self, "_tokens", []), key]
         self.bus.token(key, True)
 
     def watch_liveliness(self, key_expr: str, callback: LivelinessCallback) -> None:

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
-from protocol.transport import Callback, LivelinessCallback  # noqa: F401
+from protocol.transport import Callback, LivelinessCallback
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +33,7 @@ class ZenohSettings:
     lease_ms: int | None = None
     tls_dir: str | None = None  # from `cloverleaf certs`: ca.pem, NAME.pem, NAME-key.pem
     tls_name: str | None = None  # whose certificate this process presents
-    acl: dict | None = None  # a Zenoh access_control block (routers)
+    acl: dict[str, Any] | None = None  # a Zenoh access_control block (routers)
     extra: dict[str, str] = field(default_factory=dict)  # json5 path -> json5 value
 
 
@@ -78,7 +80,7 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
     return cfg
 
 
-def mission_acl(agents: list[str], sim: str = "sim") -> dict:
+def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     """Access control for a router: everyone may subscribe, query and hold liveliness
     tokens on cloverleaf keys, but each agent may put only on its own plan and status keys,
     and only the simulator on states, target fixes and ticks."""
@@ -143,7 +145,7 @@ class ZenohTransport:
 
         self._subs.append(self._session.liveliness().declare_subscriber(key_expr, handler, history=True))
 
-    def serve(self, key: str, reply) -> None:
+    def serve(self, key: str, reply: Callable[[], bytes | None]) -> None:
         def handler(query: zenoh.Query) -> None:
             data = reply()
             if data is not None:
@@ -163,6 +165,6 @@ class ZenohTransport:
             return
         self._closed = True
         try:
-            self._session.close()
+            self._session.close()  # type: ignore[no-untyped-call]
         except Exception as exc:  # closing twice or after a crash must not mask the cause
             log.debug("closing zenoh session: %s", exc)

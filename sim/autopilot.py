@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kernel.models import GRAVITY_M_S2, PSI, V, Limits
+from kernel.models import GRAVITY_M_S2, PSI, Limits, V
 from kernel.units import wrap_pi
 
 # ArduPlane custom_mode numbers (Mode::Number)

@@ -9,8 +9,9 @@ fleet the same questions; a new fleet is one module plus one entry in `sim.fleet
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping, Protocol
+from typing import Protocol
 
 import numpy as np
 

@@ -52,7 +52,7 @@ class CommandHandling:
 
     def _relative_alt(self, z: float, frame: int | None) -> float:
         if frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
-            return float(z) - self.home.alt_m
+            return float(z) - float(self.home.alt_m)
         return float(z)
 
     def _command(self, cmd: int, p: list[float], frame: int | None, msg: Any, addr: tuple[str, int]) -> None:
@@ -111,7 +111,7 @@ class CommandHandling:
         if not all(math.isfinite(v) for v in q) or abs(sum(v * v for v in q) - 1.0) > 0.1:
             self.counters.unexpected += 1
             return
-        if self.autopilot.force_roll(quaternion_to_roll(q), self._t_s) is None:
+        if self.autopilot.force_roll(quaternion_to_roll((q[0], q[1], q[2], q[3])), self._t_s) is None:
             self.counters.attitude_targets += 1
             self.last_attitude_target_ms = int(msg.time_boot_ms)
 

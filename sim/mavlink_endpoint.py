@@ -17,6 +17,7 @@ import select
 import socket
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -65,7 +66,8 @@ class MavlinkEndpoint(CommandHandling):
             self.sock.bind((self.host, self.port))
         except OSError as exc:
             self.sock.close()
-            raise OSError(f"{self.vehicle_id}: cannot bind MAVLink UDP {self.host}:{self.port}: {exc.strerror}") from None
+            raise OSError(
+                f"{self.vehicle_id}: cannot bind MAVLink UDP {self.host}:{self.port}: {exc.strerror}") from None
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.mav = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
@@ -86,7 +88,7 @@ class MavlinkEndpoint(CommandHandling):
         self.sock.close()
 
     # -- sending --------------------------------------------------------------------
-    def _send(self, msg: M.MAVLink_message, to: tuple[str, int] | None = None) -> None:
+    def _send(self, msg: Any, to: tuple[str, int] | None = None) -> None:
         buf = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
         targets = [to] if to else list(self.peers)
@@ -99,19 +101,22 @@ class MavlinkEndpoint(CommandHandling):
     def _statustext(self, text: str, to: tuple[str, int]) -> None:
         self._send(self.mav.statustext_encode(M.MAV_SEVERITY_WARNING, text[:50].encode()), to)
 
-    def _ack(self, command: int, result: int, src: M.MAVLink_message, addr: tuple[str, int], why: str | None = None) -> None:
+    def _ack(self, command: int, result: int, src: Any, addr: tuple[str, int],
+             why: str | None = None) -> None:
         if why:
             self._statustext(why, addr)
             self.counters.denied += 1
-        self._send(self.mav.command_ack_encode(command, result, 0, 0, src.get_srcSystem(), src.get_srcComponent()), addr)
+        ack = self.mav.command_ack_encode(command, result, 0, 0, src.get_srcSystem(), src.get_srcComponent())
+        self._send(ack, addr)
 
-    def _build(self, mid: int) -> M.MAVLink_message | None:
+    def _build(self, mid: int) -> Any | None:
         x, t, ap = self._x, self._t_s, self.autopilot
-        t_ms = int(round(t * 1000)) & 0xFFFFFFFF
+        t_ms = round(t * 1000) & 0xFFFFFFFF
         vn = x[V] * math.cos(x[PSI]) + self._wind[0]
         ve = x[V] * math.sin(x[PSI]) + self._wind[1]
         if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            base = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_SAFETY_ARMED
+                    | M.MAV_MODE_FLAG_STABILIZE_ENABLED)
             if ap.mode in (MODES["GUIDED"], MODES["LOITER"]):
                 base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
             return self.mav.heartbeat_encode(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, ap.mode,
@@ -125,7 +130,7 @@ class MavlinkEndpoint(CommandHandling):
             yaw_rate = GRAVITY_M_S2 * math.tan(ap.bank_rad) / x[V]
             return self.mav.attitude_encode(t_ms, ap.bank_rad, 0.0, wrap_pi(x[PSI]), 0.0, 0.0, yaw_rate)
         if mid == M.MAVLINK_MSG_ID_VFR_HUD:
-            heading_deg = int(round(math.degrees(x[PSI]))) % 360
+            heading_deg = round(math.degrees(x[PSI])) % 360
             return self.mav.vfr_hud_encode(float(x[V]), math.hypot(vn, ve), heading_deg, 50,
                                            self.home.alt_m + ap.alt_m, 0.0)
         if mid == M.MAVLINK_MSG_ID_SYS_STATUS:
@@ -182,11 +187,11 @@ class MavlinkEndpoint(CommandHandling):
             for msg in msgs:
                 self._handle(msg, addr)
 
-    def _for_us(self, msg: M.MAVLink_message) -> bool:
+    def _for_us(self, msg: Any) -> bool:
         target = getattr(msg, "target_system", 0)
         return target in (0, self.sysid)
 
-    def _handle(self, msg: M.MAVLink_message, addr: tuple[str, int]) -> None:
+    def _handle(self, msg: Any, addr: tuple[str, int]) -> None:
         kind = msg.get_type()
         if kind == "BAD_DATA":
             self.counters.bad_data += 1

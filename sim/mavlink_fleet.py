@@ -9,7 +9,9 @@ reproducible. Outside the mission clock the endpoints keep heartbeats going (1 H
 from __future__ import annotations
 
 import time
-from typing import Mapping
+from collections.abc import Mapping
+
+import numpy as np
 
 from kernel.plan import Plan
 from kernel.scenario import Scenario
@@ -17,6 +19,10 @@ from sim.autopilot import Autopilot, InnerLoop
 from sim.fleet import FleetOptions
 from sim.mavlink_endpoint import Home, MavlinkEndpoint
 from sim.world import ControlFn, World
+
+
+def _held(u: np.ndarray) -> ControlFn:
+    return lambda t: u
 
 
 class MavlinkFleet:
@@ -48,7 +54,7 @@ class MavlinkFleet:
         out: dict[str, ControlFn] = {}
         for vid, ap in self.autopilots.items():  # the autopilot's inner loop, held for one step
             u = ap.step(world.vehicles[vid].x, world.t_s, self.step_s, world.wind_ne)
-            out[vid] = lambda t, u=u: u
+            out[vid] = _held(u)
         return out
 
     def start(self, world: World) -> None:
@@ -57,10 +63,10 @@ class MavlinkFleet:
             ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
 
     def after_step(self, world: World, lockstep: bool) -> None:
-        t_ms = int(round(world.t_s * 1000))
+        t_ms = round(world.t_s * 1000)
         # wait only for bridges that answered the previous report: one that missed it is
         # not waited for again until it catches up (a dead agent costs one timeout)
-        recent_ms = t_ms - int(round(2.5 * self.step_s * 1000))
+        recent_ms = t_ms - round(2.5 * self.step_s * 1000)
         waiting = []
         for vid, ep in self.endpoints.items():
             sent = ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)

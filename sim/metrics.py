@@ -44,7 +44,8 @@ def coverage_overlap(views: np.ndarray, start: int | None, stop: int | None = No
 
 
 def ranges_m(track: Track, target_ne: np.ndarray) -> np.ndarray:
-    return np.hypot(track.states[0] - target_ne[0], track.states[1] - target_ne[1])
+    out: np.ndarray = np.hypot(track.states[0] - target_ne[0], track.states[1] - target_ne[1])
+    return out
 
 
 def percentiles_ms(times_s: list[float]) -> dict[str, float]:

@@ -17,8 +17,9 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from coordinator import make_scheme
 from kernel.eventlog import EventLog
@@ -142,7 +143,7 @@ class SimNode:
             msg = StateMsg(sender="sim", seq=self._next_seq(), t_s=w.t_s, vehicle=vid, state=veh.x.copy(),
                            bank_rad=veh.bank_rad, wind_ne_m_s=(float(w.wind_ne[0]), float(w.wind_ne[1])))
             self.transport.publish(self.keys.state(vid), encode(msg))
-        for spec, track in zip(w.scenario.targets, w.tracks()):
+        for spec, track in zip(w.scenario.targets, w.tracks(), strict=True):
             tmsg = TargetMsg(sender="sim", seq=self._next_seq(), t_s=track.t_s, target=spec.id,
                              pos_ne_m=track.pos_ne_m, vel_ne_m_s=track.vel_ne_m_s)
             self.transport.publish(self.keys.target(spec.id), encode(tmsg))
@@ -175,7 +176,9 @@ class SimNode:
 
     def _collect_cycle(self, cycle: int) -> None:
         """Lockstep: wait for the cycle's final-round plans, then adopt them."""
-        key = lambda v: (v, cycle, self.final_round)  # noqa: E731
+        def key(vid: str) -> tuple[str, int, int]:
+            return vid, cycle, self.final_round
+
         deadline = time.monotonic() + (self.cfg.plan_timeout_s if self.cfg.wait_for_agents else 0.0)
         while time.monotonic() < deadline and not self.stop_event.is_set():
             if all(key(v) in self.cycle_plans for v in self.expected()):
@@ -195,8 +198,8 @@ class SimNode:
 
     def _run_lockstep(self, rec: Recorder, progress: Callable[[float], None] | None) -> None:
         s = self.scenario
-        steps_per_cycle = int(round(s.planner.replan_s / s.step_s))
-        n_steps = int(round(s.duration_s / s.step_s))
+        steps_per_cycle = round(s.planner.replan_s / s.step_s)
+        n_steps = round(s.duration_s / s.step_s)
         step, cycle = 0, 0
         joins = sorted(self.cfg.late, key=lambda j: j[1])
         while step < n_steps and not self.stop_event.is_set():
@@ -225,7 +228,7 @@ class SimNode:
 
     def _run_realtime(self, rec: Recorder, progress: Callable[[float], None] | None) -> None:
         s = self.scenario
-        n_steps = int(round(s.duration_s / s.step_s))
+        n_steps = round(s.duration_s / s.step_s)
         wall0 = time.monotonic()
         self.publish_world()
         last_progress = 0.0

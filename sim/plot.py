@@ -8,16 +8,17 @@ same marks, the first plan as '+' symbols, and below, who sees the target when.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from kernel.models import footprint_ne  # noqa: E402
-from sim.record import RunRecord  # noqa: E402
-from sim.summary import view_matrix  # noqa: E402
+from kernel.models import footprint_ne
+from sim.record import RunRecord
+from sim.summary import view_matrix
 
 
 def _runs(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
@@ -35,7 +36,8 @@ def _runs(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     return spans
 
 
-def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0, summary: dict | None = None) -> None:
+def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
+             summary: dict[str, Any] | None = None) -> None:
     fig = plt.figure(figsize=(9, 10))
     ax = fig.add_axes((0.1, 0.30, 0.85, 0.65))
     tl = fig.add_axes((0.1, 0.06, 0.85, 0.17))
@@ -68,7 +70,7 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0, summa
     ax.set_title(title)
 
     views = view_matrix(rec, 0)
-    for i, vid in enumerate(rec.tracks):
+    for i in range(len(rec.tracks)):
         tl.broken_barh(_runs(views[i], t), (i - 0.4, 0.8), color=colors[i % len(colors)])
     tl.set_yticks(range(len(rec.tracks)), list(rec.tracks))
     tl.set_xlim(t[0], t[-1])

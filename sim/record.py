@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from kernel.plan import Plan
-from kernel.stats import SolveStats
 from kernel.models import Camera
+from kernel.plan import Plan
 from kernel.scenario import Scenario, parse_scenario
+from kernel.stats import SolveStats
 from sim.metrics import Track
 from sim.world import World
 
@@ -96,7 +96,8 @@ def record_to_dict(rec: RunRecord) -> dict[str, Any]:
         "scenario": rec.scenario.raw,
         "scheme": rec.scenario.planner.scheme,
         "t_s": rec.t_s.tolist(),
-        "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist()} for vid, tr in rec.tracks.items()},
+        "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist()}
+                   for vid, tr in rec.tracks.items()},
         "target_ne": rec.target_ne.tolist(),
         "first_plans": {vid: _plan_dict(p) for vid, p in rec.first_plans.items()},
         "stats": {vid: {"solve_times_s": st.solve_times_s, "iterations": st.iterations, "replans": st.replans,

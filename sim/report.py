@@ -14,13 +14,13 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from sim.metrics import ranges_m  # noqa: E402
-from sim.plot import plot_run  # noqa: E402
-from sim.record import RunRecord, save_record  # noqa: E402
-from sim.summary import summarize, view_matrix  # noqa: E402
+from sim.metrics import ranges_m
+from sim.plot import plot_run
+from sim.record import RunRecord, save_record
+from sim.summary import summarize, view_matrix
 
 
 def plot_controls(rec: RunRecord, path: Path) -> None:

@@ -21,7 +21,7 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
     first = first_sight_index(views)
     cov, ovl = coverage_overlap(views, first)
     after = slice(first, None) if first is not None else slice(0, 0)
-    per_vehicle = {}
+    per_vehicle: dict[str, dict[str, Any]] = {}
     all_times: list[float] = []
     for i, (vid, tr) in enumerate(rec.tracks.items()):
         st = rec.stats[vid]

@@ -7,13 +7,13 @@ airspeed is held inside its band, as a real airframe (or its autopilot) would.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping
 
 import numpy as np
 
-from kernel.plan import TargetTrack
 from kernel.models import ACC, BANK, V, rk4_step
+from kernel.plan import TargetTrack
 from kernel.scenario import Scenario, VehicleSpec
 
 ControlFn = Callable[[float], np.ndarray]
@@ -42,13 +42,13 @@ class World:
     # -- truth ------------------------------------------------------------------------
     def target_positions(self, t_s: float | None = None) -> list[np.ndarray]:
         t = self.t_s if t_s is None else t_s
-        return [p + v * t for p, v in zip(self._targets0, self._target_vel)]
+        return [p + v * t for p, v in zip(self._targets0, self._target_vel, strict=True)]
 
     def tracks(self) -> list[TargetTrack]:
         """Perfect target fixes at the current time (the planner's view of the truth)."""
         return [
             TargetTrack((float(p[0]), float(p[1])), (float(v[0]), float(v[1])), self.t_s)
-            for p, v in zip(self.target_positions(), self._target_vel)
+            for p, v in zip(self.target_positions(), self._target_vel, strict=True)
         ]
 
     def state(self, vehicle_id: str) -> np.ndarray:
@@ -65,6 +65,9 @@ class World:
             ]
         )
 
+    def _clipped(self, veh: VehicleTruth, fn: ControlFn) -> ControlFn:
+        return lambda t: self._clip(veh, np.asarray(fn(t), dtype=float))
+
     def step(self, controls: Mapping[str, ControlFn], dt_s: float | None = None) -> None:
         """Advance every vehicle by one step under its control function u(t)."""
         dt = self.scenario.step_s if dt_s is None else dt_s
@@ -73,7 +76,7 @@ class World:
             u_start = np.asarray(fn(self.t_s), dtype=float)
             if not np.all(np.isfinite(u_start)) or np.any(np.abs(self._clip(veh, u_start) - u_start) > _TOL):
                 veh.limit_violations += 1
-            u_of_t = lambda t, fn=fn, veh=veh: self._clip(veh, np.asarray(fn(t), dtype=float))  # noqa: E731
+            u_of_t = self._clipped(veh, fn)
             x = rk4_step(veh.x, u_of_t, self.t_s, dt, self.wind_ne)
             lim = veh.spec.limits
             if x[V] < lim.speed_min_m_s - 1e-3 or x[V] > lim.speed_max_m_s + 1e-3:

@@ -119,7 +119,7 @@ def test_a_departed_predecessor_is_not_waited_for(case4):
     uav1.close()  # its liveliness token goes: it left the team
     thread = threading.Thread(target=agent.run, kwargs={"max_wall_s": 5.0})
     thread.start()
-    sim, x = open_cycle_zero(case4, bus, keys)
+    sim, _x = open_cycle_zero(case4, bus, keys)
     deadline = time.monotonic() + 3.0
     while not seen and time.monotonic() < deadline:
         time.sleep(0.02)

@@ -36,7 +36,7 @@ def test_run_writes_json_and_plot(scenario_dir, tmp_path):
     out = cli("run", str(scenario_dir / "case1.toml"), "--json", str(js), "--plot", str(png), "--quiet")
     assert out.returncode == 0, out.stderr
     data = json.loads(js.read_text())
-    assert KEYS <= set(data)
+    assert set(data) >= KEYS
     assert set(data["solve_ms"]) == {"median", "p95", "max"}
     assert data["per_vehicle"]["uav1"]["replans"] == 25
     assert png.stat().st_size > 10_000

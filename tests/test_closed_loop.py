@@ -2,8 +2,8 @@
 
 import pytest
 
-from kernel.scenario import load_scenario
 from cloverleaf.closed_loop import run_closed_loop
+from kernel.scenario import load_scenario
 from sim.summary import summarize
 
 pytestmark = pytest.mark.slow
@@ -29,7 +29,7 @@ def test_case2_cloverleaf(scenario_dir):
 
 
 @pytest.mark.xfail(reason="the planner reaches 0.88 on case 3 (README, 'What does not work yet'); "
-                          "the issue's floor is 0.97", strict=False)
+                          "the issue's floor is 0.97", strict=True)
 def test_case3_slow_target_issue_floor(scenario_dir):
     _, out = run(scenario_dir, "case3")
     assert out["coverage"] >= 0.97

@@ -1,5 +1,6 @@
 """Hermite–Simpson transcription against RK4 integrations of the same controls."""
 
+import itertools
 import math
 
 import numpy as np
@@ -36,7 +37,7 @@ def max_defect(seg_s):
 def test_defects_fall_at_fourth_order():
     lengths = [2.0, 1.0, 0.5, 0.25]
     defects = [max_defect(T) for T in lengths]
-    orders = [math.log2(a / b) for a, b in zip(defects, defects[1:])]
+    orders = [math.log2(a / b) for a, b in itertools.pairwise(defects)]
     # O(T^4): the midpoint slope of the cubic is exact to fourth order by symmetry
     assert all(3.3 < p < 4.6 for p in orders), (defects, orders)
     assert 3.6 < orders[-1] < 4.4, orders

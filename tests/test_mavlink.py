@@ -1,124 +1,23 @@
-"""MAVLink: unit conversions, the simulated autopilot, its UDP endpoint driven by a
-pymavlink ground station, the agent's bridge, garbage on the ports."""
+"""MAVLink over UDP: the simulated autopilot's endpoint driven by a pymavlink ground
+station, the agent's bridge, MAVProxy, garbage on the ports (units and the inner loop
+without sockets: test_mavlink_units.py)."""
 
 import math
-import os
 import socket
 import threading
 import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from pymavlink import mavutil
 
 from kernel import units as mu
-from kernel.models import Limits
 from kernel.scenario import load_scenario
-from sim.autopilot import MODES, ROLL_OVERRIDE_S, Autopilot, InnerLoop
+from sim.autopilot import MODES, Autopilot
 from sim.mavlink_endpoint import Home, MavlinkEndpoint
 
 M = mavutil.mavlink
 LAT0, LON0 = 40.7934, -77.86
-
-
-# ------------------------------------------------------------------ unit conversions
-@settings(max_examples=200, deadline=None)
-@given(st.floats(-5000, 5000), st.floats(-5000, 5000), st.floats(-60, 60), st.floats(-179, 179))
-def test_ned_global_round_trip_within_2cm(n, e, lat0, lon0):
-    lat, lon = mu.ned_to_global_e7(n, e, lat0, lon0)
-    n2, e2 = mu.global_e7_to_ned(lat, lon, lat0, lon0)
-    assert math.hypot(n - n2, e - e2) < 0.02
-
-
-@given(st.floats(-1e5, 1e5))
-def test_mm_and_cm_s_round_trip(x):
-    assert abs(mu.mm_to_m(mu.m_to_mm(x)) - x) <= 0.0005 + 1e-9
-    assert abs(mu.cm_s_to_m_s(mu.m_s_to_cm_s(x)) - x) <= 0.005 + 1e-9
-
-
-@given(st.floats(-50, 50))
-def test_heading_cdeg_wraps_and_round_trips(psi):
-    c = mu.heading_rad_to_cdeg(psi)
-    assert 0 <= c < 36000
-    assert abs(mu.wrap_pi(mu.cdeg_to_heading_rad(c) - psi)) < math.radians(0.01)
-
-
-@given(st.floats(-math.pi / 2 + 1e-3, math.pi / 2 - 1e-3))
-def test_roll_quaternion_round_trip(roll):
-    q = mu.roll_to_quaternion(roll)
-    assert sum(v * v for v in q) == pytest.approx(1.0)
-    assert mu.quaternion_to_roll(q) == pytest.approx(roll, abs=1e-12)
-
-
-@given(st.floats(-30, 30), st.floats(-30, 30))
-def test_wind_round_trip(wn, we):
-    d, s = mu.wind_to_mavlink((wn, we))
-    assert mu.wind_from_mavlink(d, s) == pytest.approx((wn, we), abs=1e-9)
-
-
-def test_west_wind_comes_from_270():
-    d, s = mu.wind_to_mavlink((0.0, 7.717))  # air moving east
-    assert d % 360 == pytest.approx(270.0) and s == pytest.approx(7.717)
-
-
-# ----------------------------------------------------------------------- autopilot
-def fly(ap, x, t0, seconds, dt=0.05):
-    from kernel.models import rk4_step
-
-    t = t0
-    for _ in range(int(round(seconds / dt))):
-        u = ap.step(x, t, dt, np.zeros(2))
-        x = rk4_step(x, lambda _t: u, t, dt, np.zeros(2))
-        t += dt
-    return x, t
-
-
-def test_roll_follows_a_first_order_lag():
-    ap = Autopilot(Limits(), np.array([0, 0, 20.0, 0]), 91.44, InnerLoop(roll_tau_s=0.5,
-                                                                         roll_rate_max_rad_s=10.0))
-    ap.set_mode(MODES["GUIDED"], np.zeros(4))
-    target = math.radians(20)
-    ap.force_roll(target, 0.0)
-    x, _ = fly(ap, np.array([0, 0, 20.0, 0]), 0.0, 0.5, dt=0.005)
-    assert ap.bank_rad / target == pytest.approx(1 - math.exp(-1), abs=0.02)
-
-
-def test_roll_rate_is_limited():
-    ap = Autopilot(Limits(), np.array([0, 0, 20.0, 0]), 91.44, InnerLoop(roll_tau_s=0.05,
-                                                                         roll_rate_max_rad_s=math.radians(30)))
-    ap.set_mode(MODES["GUIDED"], np.zeros(4))
-    ap.force_roll(math.radians(30), 0.0)
-    fly(ap, np.array([0, 0, 20.0, 0]), 0.0, 0.5)
-    assert ap.bank_rad == pytest.approx(math.radians(15), abs=math.radians(1))
-
-
-def test_airspeed_follows_target_at_the_acceleration_limit():
-    ap = Autopilot(Limits(), np.array([0, 0, 12.0, 0]), 91.44)
-    assert ap.change_speed(26.0) is None
-    x, _ = fly(ap, np.array([0, 0, 12.0, 0]), 0.0, 1.0)
-    assert x[2] == pytest.approx(12.0 + 3.048, abs=0.1)
-    assert ap.change_speed(40.0) is not None  # outside the envelope: refused
-
-
-def test_roll_override_times_out_after_3s_and_falls_back_to_loiter():
-    x0 = np.array([0.0, 0.0, 15.0, 0.0])
-    ap = Autopilot(Limits(), x0, 91.44)
-    assert ap.force_roll(0.3, 0.0) is not None  # not in GUIDED: ignored
-    ap.set_mode(MODES["GUIDED"], x0)
-    ap.reposition(-500.0, 0.0, None, change_mode=False)  # guided point behind us
-    assert ap.force_roll(0.0, 0.0) is None
-    assert ap.roll_command(x0, ROLL_OVERRIDE_S - 0.01, np.zeros(2)) == 0.0
-    assert abs(ap.roll_command(x0, ROLL_OVERRIDE_S + 0.01, np.zeros(2))) > math.radians(10)
-    x, t = fly(ap, x0, ROLL_OVERRIDE_S + 0.01, 120.0)
-    assert math.hypot(x[0] + 500.0, x[1]) < ap.loop.loiter_radius_m * 1.6  # it went and circles there
-
-
-def test_unsupported_mode_is_refused_with_a_reason():
-    ap = Autopilot(Limits(), np.zeros(4) + [0, 0, 15, 0], 91.44)
-    why = ap.set_mode(MODES["AUTO"], np.zeros(4))
-    assert why and "AUTO" in why and ap.mode == MODES["FBWA"]
 
 
 # ---------------------------------------------------------------- endpoint over UDP
@@ -146,7 +45,7 @@ class Vehicle:
             if self.paused.is_set():
                 continue
             u = self.ap.step(self.x, self.t, 0.02, np.zeros(2))
-            self.x = rk4_step(self.x, lambda _t: u, self.t, 0.02, np.zeros(2))
+            self.x = rk4_step(self.x, lambda _t, u=u: u, self.t, 0.02, np.zeros(2))
             self.t += 0.02
             self.ep.update(self.x, self.t, np.zeros(2))
             time.sleep(0.005)
@@ -268,7 +167,8 @@ def test_garbage_and_unexpected_messages_change_nothing(vehicle):
     m.mav.command_long_send(7, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0)
     time.sleep(0.5)
     assert vehicle.thread.is_alive()
-    assert (vehicle.ap.mode, vehicle.ap.target_speed_m_s, vehicle.ap.guided_ne_m, vehicle.ap.forced_roll_t_s) == snapshot
+    ap = vehicle.ap
+    assert (ap.mode, ap.target_speed_m_s, ap.guided_ne_m, ap.forced_roll_t_s) == snapshot
     assert vehicle.ep.counters.bad_data > 0 and vehicle.ep.counters.unexpected >= 3
     assert m.recv_match(type="HEARTBEAT", blocking=True, timeout=3) is not None  # still talking
 
@@ -341,60 +241,6 @@ def test_bridge_reports_rejected_commands(vehicle):
         bridge.close()
 
 
-# ------------------------------------------------------------- ground station: MAVProxy
-def test_mavproxy_switches_to_guided_and_flies_to_a_point(scenario_dir, tmp_path):
-    import shutil
-    import subprocess
-    import sys
-
-    exe = shutil.which("mavproxy.py") or (os.path.join(os.path.dirname(sys.executable), "mavproxy.py"))
-    if not os.path.exists(exe):
-        pytest.skip("MAVProxy is not installed (pip install MAVProxy); pymavlink-as-ground-station tests cover this")
-    from cloverleaf.launch import free_port
-
-    port = free_port(socket.SOCK_DGRAM)
-    sim = subprocess.Popen([sys.executable, "-m", "cloverleaf.cli", "sim", str(scenario_dir / "case2.toml"),
-                            "--mavlink-ports", str(port), "--no-agents", "--clock", "realtime",
-                            "--listen", f"tcp/127.0.0.1:{free_port()}"], stdout=subprocess.PIPE, text=True)
-    try:
-        while "ready" not in sim.stdout.readline():
-            pass
-        s = load_scenario(scenario_dir / "case2.toml")
-        lat = s.home_lat_deg + math.degrees(500.0 / mu.EARTH_RADIUS_M)  # ~1.4 km from the start
-        lon = s.home_lon_deg + math.degrees(400.0 / (mu.EARTH_RADIUS_M * math.cos(math.radians(s.home_lat_deg))))
-        proc = subprocess.Popen([exe, f"--master=udpout:127.0.0.1:{port}", "--non-interactive",
-                                 "--default-modules=mode", f"--cmd=mode guided; guided {lat:.7f} {lon:.7f} 100"],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        seen = ""
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and not ("DO_REPOSITION: ACCEPTED" in seen and "GUIDED" in seen):
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen += line
-        proc.terminate()
-        proc.wait(timeout=10)
-        assert "DO_SET_MODE: ACCEPTED" in seen and "DO_REPOSITION: ACCEPTED" in seen, seen
-        # watch it fly there (pymavlink as a second ground station)
-        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=251)
-        m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
-        assert hb.custom_mode == MODES["GUIDED"]
-        first = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
-        d0 = math.hypot(*mu.global_e7_to_ned(first.lat, first.lon, lat, lon))
-        time.sleep(8)
-        last = None
-        for _ in range(50):
-            last = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=1) or last
-        d1 = math.hypot(*mu.global_e7_to_ned(last.lat, last.lon, lat, lon))
-        assert d1 < d0 - 50, (d0, d1)
-        assert abs(last.relative_alt / 1000 - 91.44) > 0.5  # climbing towards the commanded 100 m
-    finally:
-        sim.terminate()
-        sim.wait(timeout=10)
-
-
 def test_garbage_sent_to_the_bridge_changes_nothing(vehicle):
     bridge = make_bridge(vehicle)
     try:
@@ -405,7 +251,7 @@ def test_garbage_sent_to_the_bridge_changes_nothing(vehicle):
         vehicle.paused.set()
         time.sleep(0.3)
         before = bridge.state()
-        host, port = bridge.conn.port.getsockname()
+        _host, port = bridge.conn.port.getsockname()
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rng = np.random.default_rng(1)
         for _ in range(2000):

@@ -11,9 +11,9 @@ import time
 
 import pytest
 
+from cloverleaf.closed_loop import run_closed_loop
 from cloverleaf.launch import free_port
 from kernel.scenario import load_scenario
-from cloverleaf.closed_loop import run_closed_loop
 from sim.summary import summarize
 
 pytestmark = pytest.mark.slow
@@ -131,10 +131,11 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
     process and the simulator listen to: no crash, no hang, drops counted."""
     import random
 
+    from _messages import samples
+
     from protocol.codec import encode
     from protocol.keys import Keys
     from protocol.zenoh_transport import ZenohSettings, ZenohTransport
-    from _messages import samples
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"

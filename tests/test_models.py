@@ -89,7 +89,8 @@ def test_surrogate_within_stated_bound_away_from_edges():
     assert bound < 0.1
     rng = np.random.default_rng(7)
     n = 20000
-    x = np.stack([rng.uniform(-150, 150, n), rng.uniform(-150, 150, n), rng.uniform(11, 27, n), rng.uniform(-np.pi, np.pi, n)])
+    x = np.stack([rng.uniform(-150, 150, n), rng.uniform(-150, 150, n), rng.uniform(11, 27, n),
+                  rng.uniform(-np.pi, np.pi, n)])
     bank = rng.uniform(-math.radians(30), math.radians(30), n)
     tgt = np.zeros((2, n))
     exact = target_in_view_cost(x, bank, H, tgt, CAM)

@@ -6,13 +6,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from kernel.collocation import segment_defect
-from kernel.plan import Plan, TargetTrack
 from agents.planner import Planner
-from agents.transcription import transcribe
-from kernel.config import PlannerConfig
 from agents.runtime import PlanningAgent
+from agents.transcription import transcribe
+from kernel.collocation import segment_defect
+from kernel.config import PlannerConfig
 from kernel.models import aircraft_rhs, target_in_view_cost
+from kernel.plan import Plan, TargetTrack
 
 STATIONARY = [TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0)]
 
@@ -40,7 +40,8 @@ def test_solution_defects_match_the_transcription(planner):
     p = res.plan
     seg = p.t_s[1] - p.t_s[0]
     rhs = lambda x, u: aircraft_rhs(x, u, np.zeros(2))  # noqa: E731
-    d = [segment_defect(rhs, p.states[i], p.states[i + 1], p.controls[i], p.controls[i + 1], seg) for i in range(len(p.t_s) - 1)]
+    d = [segment_defect(rhs, p.states[i], p.states[i + 1], p.controls[i], p.controls[i + 1], seg)
+         for i in range(len(p.t_s) - 1)]
     assert np.max(np.abs(d)) < 1e-3
 
 

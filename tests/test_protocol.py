@@ -1,5 +1,6 @@
 """Codec: round trips, golden files, and rejection of everything malformed."""
 
+import contextlib
 import math
 from dataclasses import fields, replace
 from pathlib import Path
@@ -98,17 +99,15 @@ def test_specific_errors(data, words):
 def test_missing_field_is_named():
     body = msgpack.unpackb(encode(SAMPLES["tick"]))
     del body["cycle"]
-    with pytest.raises(ProtocolError, match="missing field.*cycle"):
+    with pytest.raises(ProtocolError, match=r"missing field.*cycle"):
         decode(msgpack.packb(body))
 
 
 @settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=600))
 def test_random_bytes_raise_only_protocol_errors(data):
-    try:
+    with contextlib.suppress(ProtocolError):
         decode(data)
-    except ProtocolError:
-        pass
 
 
 @settings(max_examples=300, deadline=None)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from agents.central import CentralPlanner
+from cloverleaf.closed_loop import run_closed_loop
 from kernel.plan import TargetTrack
 from kernel.scenario import load_scenario
-from cloverleaf.closed_loop import run_closed_loop
 from sim.record import load_record
 from sim.report import write_report
 from sim.summary import summarize

@@ -54,13 +54,13 @@ def test_agent_cannot_publish_on_another_agents_plan_key(pki, router):
 
 def test_certificate_from_another_ca_is_refused(pki, router):
     _, other = pki
-    with pytest.raises(Exception, match="(?i)unable to connect"):
+    with pytest.raises(Exception, match=r"(?i)unable to connect"):
         client(router, other, "uav1")
 
 
 def test_plaintext_process_cannot_join_a_tls_mission(router):
     plain_ep = router.replace("tls/", "tcp/")
-    with pytest.raises(Exception, match="(?i)unable to connect"):
+    with pytest.raises(Exception, match=r"(?i)unable to connect"):
         ZenohTransport(ZenohSettings(mode="client", connect=(plain_ep,)))
 
 

@@ -1,0 +1,106 @@
+"""The house's rules, checked on the source: each top-level folder is one layer, no module
+imports from a layer above its own or from a sibling package of its own layer (at module
+level or inside a function), there are no import cycles, and the I/O libraries stay in
+the modules named for them."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = {"kernel": 0, "protocol": 1, "coordinator": 1, "agents": 2, "sim": 2, "cloverleaf": 3}
+# third-party I/O libraries and the only modules allowed to import them
+ONLY_IN = {
+    "zenoh": {"protocol.zenoh_transport"},
+    "pymavlink": {"agents.mavlink_bridge", "sim.mavlink_endpoint", "sim.mavlink_commands"},
+    "matplotlib": {"sim.plot", "sim.report"},
+}
+MAX_LINES = 300
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for pkg in LAYERS:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+def imports(path: Path, known: set[str]) -> list[tuple[str, int]]:
+    """(imported module, line) for every import statement anywhere in the file; a
+    `from X import Y` that names a submodule counts as an import of X.Y."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}:{node.lineno}: relative import"
+            base = node.module or ""
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                found.append((sub if sub in known else base, node.lineno))
+    return found
+
+
+MODULES = modules()
+GRAPH = {m: [(i, line) for i, line in imports(p, set(MODULES))] for m, p in MODULES.items()}
+
+
+def test_the_walker_sees_function_level_imports():
+    # cloverleaf.commands imports the heavy modules inside its commands
+    assert any(i == "cloverleaf.processes" for i, _ in GRAPH["cloverleaf.commands"])
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_import_reaches_up_or_sideways(module):
+    mine = module.split(".")[0]
+    for imported, line in GRAPH[module]:
+        top = imported.split(".")[0]
+        if top not in LAYERS or top == mine:
+            continue
+        assert LAYERS[top] < LAYERS[mine], (
+            f"{MODULES[module].relative_to(ROOT)}:{line}: {module} (layer {LAYERS[mine]}) imports {imported} "
+            f"(layer {LAYERS[top]}): a module may import only from layers below its own")
+
+
+def test_no_import_cycles():
+    ours = {m: sorted({i for i, _ in edges if i in MODULES and i != m}) for m, edges in GRAPH.items()}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for n in ours[m]:
+            if state.get(n) == 1:
+                raise AssertionError("import cycle: " + " -> ".join([*stack[stack.index(n):], n]))
+            if n not in state:
+                visit(n)
+        stack.pop()
+        state[m] = 2
+
+    for m in ours:
+        if m not in state:
+            visit(m)
+
+
+@pytest.mark.parametrize("library", sorted(ONLY_IN))
+def test_io_libraries_stay_in_their_modules(library):
+    users = {m for m, edges in GRAPH.items() if any(i.split(".")[0] == library for i, _ in edges)}
+    assert users <= ONLY_IN[library], f"{library} imported by {sorted(users - ONLY_IN[library])}"
+    assert not any(m.startswith("kernel") for m in users)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_module_over_300_lines(module):
+    n = len(MODULES[module].read_text().splitlines())
+    assert n <= MAX_LINES, f"{MODULES[module].relative_to(ROOT)} has {n} lines"
+
+
+def test_tests_and_benchmarks_stay_short_too():
+    long = {str(p.relative_to(ROOT)): n for p in [*ROOT.glob("tests/*.py"), *ROOT.glob("benchmarks/*.py")]
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long
