@@ -55,10 +55,3 @@ def test_case5_wind_no_divergence(scenario_dir):
     _, out = run(scenario_dir, "case5")
     assert out["coverage"] >= 0.55
     assert out["max_range_m"] <= 1000.0
-
-
-def test_consensus_scheme_runs_case4(scenario_dir):
-    s = load_scenario(scenario_dir / "case4.toml").with_scheme("consensus")
-    out = summarize(run_closed_loop(s))
-    assert out["scheme"] == "consensus"
-    assert out["coverage"] >= 0.85

@@ -228,6 +228,32 @@ def test_bridge_flies_a_plan_and_notices_a_lost_link(vehicle):
         bridge.close()
 
 
+def test_bridge_safe_loiter_hands_the_aircraft_to_guided_over_the_hold_point(vehicle):
+    """The vehicle-link contract's `loiter`: the roll stream stops, the guided point moves
+    over the hold point, and the autopilot circles there on its own."""
+    from kernel.plan import Plan
+
+    bridge = make_bridge(vehicle)
+    try:
+        bridge.start()
+        t = np.linspace(0, 400, 11)
+        plan = Plan(t, np.tile([0, 0, 15.0, 0], (11, 1)), np.tile([0.0, math.radians(15)], (11, 1)), (0.0, 0.0), 91.44)
+        bridge.fly(plan, (0.0, 0.0))
+        deadline = time.monotonic() + 5
+        while vehicle.ap.forced_roll_t_s is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert vehicle.ap.forced_roll_t_s is not None and bridge.health().engaged
+        bridge.loiter(plan, (300.0, -200.0))
+        time.sleep(0.5)
+        streamed = vehicle.ep.counters.attitude_targets
+        time.sleep(1.0)
+        assert vehicle.ep.counters.attitude_targets == streamed  # no more roll commands
+        assert vehicle.ap.guided_ne_m == pytest.approx((300.0, -200.0), abs=1.0)
+        assert vehicle.ap.mode == MODES["GUIDED"]
+    finally:
+        bridge.close()
+
+
 def test_bridge_reports_rejected_commands(vehicle):
     bridge = make_bridge(vehicle)
     try:

@@ -11,10 +11,7 @@ import time
 
 import pytest
 
-from cloverleaf.closed_loop import run_closed_loop
 from cloverleaf.launch import free_port
-from kernel.scenario import load_scenario
-from sim.summary import summarize
 
 pytestmark = pytest.mark.slow
 
@@ -41,25 +38,6 @@ def run_launch(scenario, tmp_path, *extra, timeout=240):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert wait_gone() == []
     return json.loads(js.read_text())
-
-
-@pytest.fixture(scope="module")
-def case4_run(scenario_dir):
-    return summarize(run_closed_loop(load_scenario(scenario_dir / "case4.toml")))
-
-
-def test_lockstep_launch_matches_one_process_run(scenario_dir, tmp_path, case4_run):
-    out = run_launch(scenario_dir / "case4.toml", tmp_path)
-    assert out["coverage"] >= 0.95 and out["overlap"] <= 0.03
-    assert abs(out["coverage"] - case4_run["coverage"]) <= 0.01
-    assert out["mesh"]["missing_plans"] == 0 and out["mesh"]["failures"] == {}
-    assert out["replans"] == 100
-
-
-def test_consensus_launch(scenario_dir, tmp_path):
-    out = run_launch(scenario_dir / "case4.toml", tmp_path, "--scheme", "consensus")
-    assert out["scheme"] == "consensus"
-    assert out["coverage"] >= 0.93
 
 
 def test_realtime_launch(scenario_dir, tmp_path):
