@@ -29,6 +29,7 @@ from protocol.transport import Transport
 class LinkHealth:
     engaged: bool  # the vehicle flies what this agent commands (e.g. the autopilot is in GUIDED)
     note: str = ""  # what is wrong, for the status message and the log; "" when nothing is
+    dropped: int = 0  # malformed or misaddressed input the link counted and dropped
 
 
 @dataclass(frozen=True, kw_only=True)

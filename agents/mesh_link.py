@@ -33,7 +33,7 @@ class MeshLink:
         return self._state
 
     def health(self) -> LinkHealth:
-        return LinkHealth(engaged=self._state is not None and not self.released)
+        return LinkHealth(engaged=self._state is not None and not self.released, dropped=self.inbox.dropped)
 
     def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         self.flying, self.loitering = plan, False

@@ -109,7 +109,8 @@ class AgentNode:
 
     @property
     def dropped(self) -> int:
-        return self.inbox.dropped
+        """Every message this agent counted and dropped, its link's included."""
+        return self.inbox.dropped + self.link.health().dropped
 
     def fetch_latest_plans(self, timeout_s: float = 1.0) -> int:
         """A late joiner asks every peer for its latest plan (their queryables)."""

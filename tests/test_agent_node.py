@@ -177,4 +177,4 @@ def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
             handled += taken
     overflows = agent.inbox.overflows + agent.link.inbox.overflows  # the link's state queue is short
     assert handled + overflows == n + 1  # and the agent's own liveliness token
-    assert agent.dropped + agent.link.inbox.dropped >= n - decodable  # every undecodable message was counted
+    assert agent.dropped >= n - decodable  # every undecodable message was counted
