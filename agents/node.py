@@ -27,10 +27,12 @@ from agents.faults import PlanFaults
 from agents.link import VehicleLink
 from agents.peers import PeerBook
 from agents.runtime import PlanningAgent
+from agents.watch import TargetWatch
 from coordinator import Scheme, make_scheme
+from coordinator.assignment import TargetAssigner
 from kernel.config import PlannerConfig
 from kernel.eventlog import EventLog
-from kernel.plan import Plan, VehicleState
+from kernel.plan import Plan, TargetTrack, VehicleState
 from protocol.codec import encode
 from protocol.inbox import Inbox
 from protocol.keys import Keys
@@ -77,7 +79,8 @@ class AgentNode:
     """`link` is the aircraft side (`agents.link.VehicleLink`): the mesh-fed simulator link
     or an autopilot bridge; the agent treats both alike."""
 
-    def __init__(self, cfg: AgentConfig, transport: Transport, link: VehicleLink) -> None:
+    def __init__(self, cfg: AgentConfig, transport: Transport, link: VehicleLink,
+                 assigner: TargetAssigner | None = None) -> None:
         if cfg.vehicle_id not in cfg.team:
             raise ValueError(f"{cfg.vehicle_id!r} is not in the team {cfg.team}")
         self.cfg = cfg
@@ -101,7 +104,11 @@ class AgentNode:
         self.own_plans: dict[tuple[int, int], Plan] = {}
         self.cycle = 0
         self._last_plan_bytes: bytes | None = None
+        self._last_plan: Plan | None = None  # the plan last published: what this aircraft flies
         self.log = EventLog(cfg.event_log, cfg.vehicle_id)
+        # several targets: who watches which (coordinator.assignment), once per cycle
+        self.watch = TargetWatch(cfg.vehicle_id, cfg.targets, assigner, self.log) \
+            if assigner is not None and len(cfg.targets) > 1 else None
         self.inbox.listen(transport, self.keys.plan(), self.keys.target(), self.keys.tick())
         self.inbox.watch(transport, self.keys.alive())
         transport.serve(self.keys.plan(cfg.vehicle_id), lambda: self._last_plan_bytes)
@@ -172,14 +179,16 @@ class AgentNode:
                                 fallback=fallback)
         data = encode(msg)
         self._last_plan_bytes = data
+        self._last_plan = plan
         self.transport.publish(self.keys.plan(self.cfg.vehicle_id), data)
 
     # -- planning -------------------------------------------------------------------
     def _plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None:
         assert self.state is not None
         tracks = [self.tracks[t].to_track() for t in self.cfg.targets if t in self.tracks]
+        pull = self._pull(t0_s, tracks, cycle)
         try:
-            plan = self.agent.replan(self.state.x, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers)
+            plan = self.agent.replan(self.state.x, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers, pull)
         except (ValueError, RuntimeError) as exc:  # inputs the planner cannot use: never fatal
             log.error("%s t=%.1f s: cannot plan: %s", self.cfg.vehicle_id, t0_s, exc)
             self.log.write("plan_error", t_s=t0_s, error=str(exc))
@@ -194,6 +203,15 @@ class AgentNode:
                        status=res.status if res else "", solve_ms=round(res.solve_time_s * 1e3, 3) if res else None,
                        fallback=fallback, loiter=self.agent.loitering, peers=len(peers))
         self._publish_plan(plan, cycle, round_, fallback)
+
+    def _pull(self, t0_s: float, tracks: list[TargetTrack], cycle: int) -> tuple[float, ...] | None:
+        """Several targets: the distance pull towards the one the team assigns this aircraft."""
+        if self.watch is None or len(tracks) != len(self.cfg.targets):
+            return None
+        flown = self.peers.latest_before(cycle)
+        if self._last_plan is not None:
+            flown[self.cfg.vehicle_id] = self._last_plan
+        return self.watch.pull(t0_s, tracks, cycle, flown, [self.cfg.vehicle_id, *sorted(self.peers.alive)])
 
     def _have_inputs(self, t_s: float) -> bool:
         fixes = all(t in self.tracks for t in self.cfg.targets)

@@ -62,7 +62,7 @@ def overlap_cost(clipped: Any, others: Any, w: Weights) -> Any:
 
 
 def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *, alt: Any, accel_max: Any,
-                bank_max: Any, cam: Camera, w: Weights, sur: Surrogate) -> Any:
+                bank_max: Any, cam: Camera, w: Weights, sur: Surrogate, pulls: Sequence[Any] | None = None) -> Any:
     """One aircraft's stage cost at one grid point; `peers[j]` is the peers' soft-minimum
     view of target j there (1: nobody sees it). The overlap weight is a parameter, zero
     when fewer than two peers fly.
@@ -70,10 +70,14 @@ def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *,
     The peers' soft minimum reads ln(slots)/k below 1 when nobody sees the target (0.12 of
     the indicator for two slots): a small charge for watching alone that, measured over
     eight three-UAV starts, lowered the overlap further than the hard minimum did.
+
+    `pulls[j]` scales the distance pull towards target j (several targets: 1 towards the
+    target this aircraft is assigned to, 0 towards the others, `coordinator.assignment`);
+    None: every target pulls alike (one target).
     """
     stage = effort_cost(u, accel_max, bank_max, w)
-    for tgt, team_peers in zip(targets, peers, strict=True):
-        stage += distance_cost(x, tgt, w)
+    for j, (tgt, team_peers) in enumerate(zip(targets, peers, strict=True)):
+        stage += distance_cost(x, tgt, w) if pulls is None else pulls[j] * distance_cost(x, tgt, w)
         clipped, view = own_view(x, u, alt, tgt, cam, sur)
         stage += w.view * smooth_min([view, team_peers], sur.team_sharpness)
         stage += overlap_cost(clipped, team_peers, w)

@@ -49,6 +49,15 @@ class PeerBook:
             return []
         return [p for p in peers if p in self.alive and not self.has_plan(p, cycle, round_)]
 
+    def latest_before(self, cycle: int) -> dict[str, Plan]:
+        """Each live peer's newest plan from a cycle before `cycle` (what it flew last)."""
+        out = {}
+        for pid in self.peers:
+            older = [m for m in self.history.get(pid, ()) if m.cycle < cycle]
+            if pid in self.alive and older:
+                out[pid] = max(older, key=lambda m: (m.cycle, m.round, m.seq)).to_plan()
+        return out
+
     def plans(self, t0_s: float, cycle: int, round_: int | None, slots: int) -> list[Plan]:
         """Each live peer's plan for (cycle, round_) where it has arrived, else its newest
         plan from an earlier cycle (round_ None: only earlier cycles, a Jacobi round). A

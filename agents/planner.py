@@ -106,6 +106,8 @@ class Planner:
         # The NLP is then the same whatever the team size: per-agent work stays flat.
         peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_targets)
         k = ca.SX.sym("k", N_CONSTANTS)
+        # several targets: the distance pull per target (towards the assigned one only)
+        pull = ca.SX.sym("pull", cfg.n_targets) if cfg.n_targets > 1 else None
         ks = [k[i] for i in range(N_CONSTANTS)]
         seg, alt, a_max, bank_max = ks[:_HEAD]
         w = Weights.unpack(ks[_W0:_C0])
@@ -119,11 +121,12 @@ class Planner:
         for g, (x, u) in enumerate(zip(tr.grid_x, tr.grid_u, strict=True)):
             targets = [target_at(tracks, j, g * seg / m) for j in range(cfg.n_targets)]
             stage = agent_stage(x, u, targets, [peers[g, j] for j in range(cfg.n_targets)], alt=alt,
-                                accel_max=a_max, bank_max=bank_max, cam=cam, w=w, sur=sur)
+                                accel_max=a_max, bank_max=bank_max, cam=cam, w=w, sur=sur,
+                                pulls=None if pull is None else [pull[j] for j in range(cfg.n_targets)])
             cost += quad[g] * seg * stage
 
         dec = ca.veccat(X_free, U)
-        par = ca.veccat(x0, tracks, wind, peers, k)
+        par = ca.veccat(x0, tracks, wind, peers, k) if pull is None else ca.veccat(x0, tracks, wind, peers, k, pull)
         rows, self.lbg, self.ubg = list(tr.defects), np.zeros(NX * n), np.zeros(NX * n)
         if cfg.midpoint_speed_limits:
             mid, lo, hi = midpoint_speed_limits(tr.midpoints, cfg.limits)
@@ -167,6 +170,7 @@ class Planner:
         wind_ne: np.ndarray,
         peer_plans: Sequence[Plan] = (),
         warm: Plan | None = None,
+        pull: Sequence[float] | None = None,
     ) -> NlpInstance:
         """The numbers of one solve: guess, parameters, bounds (also used by benchmarks)."""
         cfg = self.cfg
@@ -180,10 +184,11 @@ class Planner:
             xs = align_guess(xs, x0)
         xs[0] = x0
         track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
-        par = np.concatenate(
-            [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(),
-             self._constants(len(peer_plans))]
-        )
+        parts = [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(),
+                 self._constants(len(peer_plans))]
+        if cfg.n_targets > 1:
+            parts.append(np.ones(cfg.n_targets) if pull is None else np.asarray(pull, dtype=float))
+        par = np.concatenate(parts)
         lbw, ubw = self._lbw.copy(), self._ubw.copy()
         w0 = np.clip(np.concatenate([xs[1:].ravel(), us.ravel()]), lbw, ubw)
         lam = self._last_lam if warm is not None else None
@@ -197,15 +202,17 @@ class Planner:
         wind_ne: np.ndarray,
         peer_plans: Sequence[Plan] = (),
         warm: Plan | None = None,
+        pull: Sequence[float] | None = None,
     ) -> PlanResult:
-        """Plan from state x0 at mission time t0_s; `warm=None` is a cold start."""
+        """Plan from state x0 at mission time t0_s; `warm=None` is a cold start; `pull` the
+        distance pull per target (several targets; default: all alike)."""
         x0 = np.asarray(x0, dtype=float)
         t_nodes = t0_s + np.arange(self.cfg.n_nodes) * self.cfg.seg_s
         wind_ne = np.asarray(wind_ne, dtype=float)
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(wind_ne))):
             return self._failed("non-finite initial state or wind", 0.0, np.nan_to_num(x0), t_nodes,
                                 np.nan_to_num(wind_ne))
-        inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm)
+        inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm, pull)
         args: dict[str, Any] = dict(x0=inst.w0, p=inst.par, lbx=inst.lbw, ubx=inst.ubw, lbg=self.lbg, ubg=self.ubg)
         if inst.lam is not None:
             args.update(lam_x0=inst.lam[0], lam_g0=inst.lam[1])

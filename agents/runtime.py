@@ -39,9 +39,11 @@ class PlanningAgent:
         tracks: Sequence[TargetTrack],
         wind_ne: np.ndarray,
         peer_plans: Sequence[Plan] = (),
+        pull: Sequence[float] | None = None,
     ) -> Plan:
-        """A plan to fly from t0_s: the new solution, or the last good one if the solve failed."""
-        res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=self.last_good)
+        """A plan to fly from t0_s: the new solution, or the last good one if the solve failed.
+        `pull`: the distance pull per target (several targets: towards the assigned one)."""
+        res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=self.last_good, pull=pull)
         self.last_result = res
         self.stats.replans += 1
         self.stats.solve_times_s.append(res.solve_time_s)

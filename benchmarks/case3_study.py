@@ -33,9 +33,9 @@ from kernel.scenario import load_scenario  # noqa: E402
 class RecordingAgent(PlanningAgent):
     problems: ClassVar[dict[float, tuple]] = {}
 
-    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=()):
+    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=(), pull=None):
         RecordingAgent.problems[round(t0_s, 3)] = (x0.copy(), list(tracks), wind_ne.copy())
-        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans)
+        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans, pull)
 
 
 def horizon_coverage(plan: Plan, track) -> float:

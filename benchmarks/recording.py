@@ -12,6 +12,7 @@ class RecordingAgent(PlanningAgent):
         super().__init__(*args, **kwargs)
         self.problems = []
 
-    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=()):
+    def replan(self, x0, t0_s, tracks, wind_ne, peer_plans=(), pull=None):
+        # (the benchmarks replay single-target scenarios, where there is no pull to record)
         self.problems.append((x0.copy(), t0_s, list(tracks), wind_ne.copy(), list(peer_plans), self.last_good))
-        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans)
+        return super().replan(x0, t0_s, tracks, wind_ne, peer_plans, pull)

@@ -15,6 +15,7 @@ import numpy as np
 from agents.central import CentralPlanner
 from agents.runtime import PlanningAgent
 from coordinator import make_scheme
+from coordinator.assignment import pull_weights, team_assigner
 from kernel.plan import Plan, TargetTrack
 from kernel.scenario import Scenario
 from kernel.stats import SolveStats
@@ -43,13 +44,19 @@ def run_closed_loop(
     n_steps = round(scenario.duration_s / scenario.step_s)
     plans: dict[str, Plan] = {}
     first_plans: dict[str, Plan] = {}
+    n_targets = len(scenario.targets)
+    assigner = team_assigner(scenario) if n_targets > 1 else None
 
     step = 0
     while step < n_steps:
         t0, tracks = world.t_s, world.tracks()
+        # who watches which target this cycle, from the plans everyone holds (the last cycle's)
+        assigned = assigner.update(t0, plans, tracks) if assigner is not None else {}
+        pulls = {aid: pull_weights(assigned[aid], n_targets) for aid in assigned}
 
-        def solve(aid: str, peers: Sequence[Plan], t0: float = t0, tracks: list[TargetTrack] = tracks) -> Plan:
-            return agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers)
+        def solve(aid: str, peers: Sequence[Plan], t0: float = t0, tracks: list[TargetTrack] = tracks,
+                  pulls: dict[str, tuple[float, ...]] = pulls) -> Plan:
+            return agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers, pulls.get(aid))
 
         if central is not None:
             plans = central.replan({aid: world.state(aid) for aid in order}, t0, tracks, world.wind_ne)

@@ -134,6 +134,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
     from agents.link import LinkContext
     from agents.node import AgentConfig
     from cloverleaf.processes import serve_agent
+    from coordinator.assignment import team_assigner
     from protocol.keys import Keys
     from protocol.transport import Transport
 
@@ -156,7 +157,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
                       consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait,
                       stale_after_s=args.stale_after, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay,
                       event_log=args.event_log, targets=tuple(t.id for t in scenario.targets))
-    return serve_agent(cfg, mesh, "mavlink" if args.mavlink else "mesh", link_ctx)
+    return serve_agent(cfg, mesh, "mavlink" if args.mavlink else "mesh", link_ctx, team_assigner(scenario))
 
 
 def cmd_router(args: argparse.Namespace) -> int:

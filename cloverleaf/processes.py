@@ -21,6 +21,7 @@ from pathlib import Path
 from agents.link import LinkContext, VehicleLink
 from agents.links import open_link
 from agents.node import AgentConfig, AgentNode
+from coordinator.assignment import TargetAssigner
 from kernel.scenario import Scenario
 from protocol.transport import Transport
 from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
@@ -98,14 +99,14 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
 
 
 def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
-                link_ctx: Callable[[Transport], LinkContext]) -> int:
+                link_ctx: Callable[[Transport], LinkContext], assigner: TargetAssigner | None = None) -> int:
     """One agent on the mesh, flying its vehicle through the link `link_name`
     (`agents.links`); `link_ctx(transport)` says where the vehicle is."""
     transport = ZenohTransport(mesh.settings())
     link: VehicleLink | None = None
     try:
         link = open_link(link_name, link_ctx(transport))
-        node = AgentNode(agent_cfg, transport, link)
+        node = AgentNode(agent_cfg, transport, link, assigner)
         on_shutdown(node.stop)
         log.info("%s: agent up (mission %s, %s, %s, link %s)", agent_cfg.vehicle_id, agent_cfg.mission,
                  agent_cfg.scheme, agent_cfg.clock, link_name)

@@ -22,6 +22,12 @@ def format_summary(summary: dict[str, Any]) -> str:
         f" max {f(sm['max'], '.2f')}",
         f"  {'vehicle':<10}{'coverage':>10}{'first s':>9}{'max m':>8}{'replans':>9}{'failed':>8}{'med ms':>8}",
     ]
+    if len(summary.get("targets", {})) > 1:
+        lines.insert(2, f"  worst-served target coverage {f(summary['coverage_min'])} (mean over targets above)")
+        lines.insert(3, f"  {'target':<10}{'coverage':>10}{'overlap':>9}{'first s':>9}{'max m':>8}")
+        for k, (tid, tf) in enumerate(summary["targets"].items()):
+            lines.insert(4 + k, f"  {tid:<10}{f(tf['coverage']):>10}{f(tf['overlap']):>9}"
+                                f"{f(tf['first_sight_s'], '.1f'):>9}{f(tf['max_range_m'], '.0f'):>8}")
     for vid, pv in summary["per_vehicle"].items():
         lines.append(
             f"  {vid:<10}{f(pv['coverage']):>10}{f(pv['first_sight_s'], '.1f'):>9}"
@@ -32,6 +38,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         w = summary["window"]
         lines.append(f"  window {w['from_s']:g}–{w['to_s']:g} s: coverage {w['coverage']:.3f}"
                      f" overlap {w['overlap']:.3f}")
+        if len(w.get("targets", {})) > 1:
+            lines += [f"    {tid}: coverage {tw['coverage']:.3f} overlap {tw['overlap']:.3f}"
+                      for tid, tw in w["targets"].items()]
     return "\n".join(lines)
 
 

@@ -47,6 +47,8 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
     for j in range(rec.target_ne.shape[0]):
         tgt = rec.target_ne[j]
         ax.plot(tgt[1], tgt[0], "k-", lw=1.5, label="target" if j == 0 else None)
+        ax.annotate(rec.scenario.targets[j].id, (tgt[1, 0], tgt[0, 0]), fontsize=8, xytext=(4, 4),
+                    textcoords="offset points")
         ax.plot(tgt[1, marks], tgt[0, marks], "kx", ms=8)
     for i, (vid, tr) in enumerate(rec.tracks.items()):
         c = colors[i % len(colors)]
@@ -67,12 +69,19 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
     title = rec.scenario.name
     if summary:
         title += f" — coverage {summary['coverage']:.3f}, overlap {summary['overlap']:.3f} ({summary['scheme']})"
+        if len(summary.get("targets", {})) > 1:
+            title += "\n" + ", ".join(f"{tid} {tf['coverage']:.3f}" for tid, tf in summary["targets"].items())
     ax.set_title(title)
 
-    views = view_matrix(rec, 0)
-    for i in range(len(rec.tracks)):
-        tl.broken_barh(_runs(views[i], t), (i - 0.4, 0.8), color=colors[i % len(colors)])
-    tl.set_yticks(range(len(rec.tracks)), list(rec.tracks))
+    # one row per vehicle and target: who sees which target when
+    rows: list[str] = []
+    for j, spec in enumerate(rec.scenario.targets):
+        views = view_matrix(rec, j)
+        for i, vid in enumerate(rec.tracks):
+            row = len(rows)
+            tl.broken_barh(_runs(views[i], t), (row - 0.4, 0.8), color=colors[i % len(colors)])
+            rows.append(vid if len(rec.scenario.targets) == 1 else f"{vid} → {spec.id}")
+    tl.set_yticks(range(len(rows)), rows)
     tl.set_xlim(t[0], t[-1])
     tl.set_xlabel("mission time [s]")
     tl.set_title("target in view", fontsize=9)

@@ -44,15 +44,16 @@ def plot_controls(rec: RunRecord, path: Path) -> None:
 
 def plot_ranges(rec: RunRecord, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 4))
-    views = view_matrix(rec, 0)
+    n_targets = len(rec.scenario.targets)
+    views = np.any([view_matrix(rec, j) for j in range(n_targets)], axis=0)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (vid, tr) in enumerate(rec.tracks.items()):
-        r = ranges_m(tr, rec.target_ne[0])
+        r = np.min([ranges_m(tr, rec.target_ne[j]) for j in range(n_targets)], axis=0)
         c = colors[i % len(colors)]
         ax.plot(rec.t_s, r, color=c, lw=0.8, label=vid)
         ax.plot(rec.t_s, np.where(views[i], r, np.nan), color=c, lw=3.0)
     ax.set_xlabel("mission time [s]")
-    ax.set_ylabel("distance to target [m]")
+    ax.set_ylabel("distance to the nearest target [m]")
     ax.set_title("distance to the target; bold where the target is in view (paper Fig. 8)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
@@ -95,6 +96,11 @@ def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | 
         w = summary["window"]
         lines.append(f"| window {w['from_s']:g}–{w['to_s']:g} s coverage / overlap | {w['coverage']:.3f} / "
                      f"{w['overlap']:.3f} |")
+    if len(summary.get("targets", {})) > 1:
+        lines += ["", f"Worst-served target: coverage {_fmt(summary['coverage_min'])} (the table above gives means).",
+                  "", "| target | coverage | overlap | first sight s | max range m |", "|---|---|---|---|---|"]
+        lines += [f"| {tid} | {_fmt(tf['coverage'])} | {_fmt(tf['overlap'])} | {_fmt(tf['first_sight_s'], '.1f')} | "
+                  f"{_fmt(tf['max_range_m'], '.0f')} |" for tid, tf in summary["targets"].items()]
     lines += ["", "| UAV | coverage | first sight s | max range m | replans | failed | median solve ms |",
               "|---|---|---|---|---|---|---|"]
     for vid, pv in summary["per_vehicle"].items():

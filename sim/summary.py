@@ -1,4 +1,9 @@
-"""The SPEC §7 summary of a run record (exact indicator, sampled at the simulator step)."""
+"""The SPEC §7 summary of a run record (exact indicator, sampled at the simulator step).
+
+Every target is reported on its own (`targets: {id: {coverage, overlap, first_sight_s,
+max_range_m}}`, each from that target's own first sight); the team's `coverage` and
+`overlap` are the means over targets and `coverage_min` the worst-served target.
+"""
 
 from __future__ import annotations
 
@@ -15,50 +20,74 @@ def view_matrix(rec: RunRecord, target: int = 0) -> np.ndarray:
     return np.array([in_view(tr, rec.target_ne[target]) for tr in rec.tracks.values()])
 
 
-def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict[str, Any]:
-    """The SPEC §7 figures (exact indicator, sampled at the simulator step)."""
-    views = view_matrix(rec, 0)
+def _target_figures(rec: RunRecord, j: int, views: np.ndarray) -> dict[str, Any]:
     first = first_sight_index(views)
     cov, ovl = coverage_overlap(views, first)
+    after = slice(first, None) if first is not None else slice(0, 0)
+    # how far the nearest aircraft strayed from this target once it had been seen
+    nearest = np.min([ranges_m(tr, rec.target_ne[j]) for tr in rec.tracks.values()], axis=0)[after]
+    return {"coverage": cov, "overlap": ovl, "first_sight_s": None if first is None else float(rec.t_s[first]),
+            "max_range_m": float(nearest.max()) if nearest.size else None}
+
+
+def _window(rec: RunRecord, all_views: list[np.ndarray], window: tuple[float, float]) -> dict[str, Any]:
+    a, b = int(np.searchsorted(rec.t_s, window[0])), int(np.searchsorted(rec.t_s, window[1]))
+    per = {spec.id: dict(zip(("coverage", "overlap"), coverage_overlap(v, a, b), strict=True))
+           for spec, v in zip(rec.scenario.targets, all_views, strict=True)}
+    return {"from_s": window[0], "to_s": window[1], "coverage": float(np.mean([p["coverage"] for p in per.values()])),
+            "overlap": float(np.mean([p["overlap"] for p in per.values()])),
+            "coverage_min": min(p["coverage"] for p in per.values()), "targets": per}
+
+
+def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict[str, Any]:
+    """The SPEC §7 figures (exact indicator, sampled at the simulator step)."""
+    all_views = [view_matrix(rec, j) for j in range(len(rec.scenario.targets))]
+    targets = {spec.id: _target_figures(rec, j, v)
+               for j, (spec, v) in enumerate(zip(rec.scenario.targets, all_views, strict=True))}
+    seen_any = np.any(all_views, axis=0)  # (n_vehicles, m): the vehicle sees some target
+    first = first_sight_index(seen_any)
     after = slice(first, None) if first is not None else slice(0, 0)
     per_vehicle: dict[str, dict[str, Any]] = {}
     all_times: list[float] = []
     for i, (vid, tr) in enumerate(rec.tracks.items()):
         st = rec.stats[vid]
         all_times += st.solve_times_s
-        rng = ranges_m(tr, rec.target_ne[0])[after]
-        own_first = first_sight_index(views[i : i + 1])
+        rng = np.min([ranges_m(tr, rec.target_ne[j]) for j in range(len(all_views))], axis=0)[after]
+        own_first = first_sight_index(seen_any[i : i + 1])
         per_vehicle[vid] = {
-            "coverage": coverage_overlap(views[i : i + 1], first)[0],
+            "coverage": coverage_overlap(seen_any[i : i + 1], first)[0],
             "first_sight_s": None if own_first is None else float(rec.t_s[own_first]),
-            "max_range_m": float(rng.max()) if rng.size else None,
+            "max_range_m": float(rng.max()) if rng.size else None,  # from its nearest target
             "replans": st.replans,
             "failed_solves": st.failed_solves,
             "fallbacks": st.fallbacks,
+            "safe_loiters": st.safe_loiters,
             "iterations_median": float(np.median(st.iterations)) if st.iterations else None,
             "solve_ms": percentiles_ms(st.solve_times_s),
             "limit_violations": rec.limit_violations.get(vid, 0),
             "speed_saturations": rec.speed_saturations.get(vid, 0),
         }
     rng_all = [pv["max_range_m"] for pv in per_vehicle.values() if pv["max_range_m"] is not None]
+    firsts = [t["first_sight_s"] for t in targets.values() if t["first_sight_s"] is not None]
     out: dict[str, Any] = {
         "scenario": rec.scenario.name,
         "scheme": rec.scenario.planner.scheme,
         "duration_s": rec.scenario.duration_s,
-        "coverage": cov,
-        "overlap": ovl,
-        "first_sight_s": None if first is None else float(rec.t_s[first]),
+        "coverage": float(np.mean([t["coverage"] for t in targets.values()])),
+        "overlap": float(np.mean([t["overlap"] for t in targets.values()])),
+        "coverage_min": min(t["coverage"] for t in targets.values()),
+        "first_sight_s": min(firsts) if firsts else None,
         "max_range_m": max(rng_all) if rng_all else None,
+        "targets": targets,
         "replans": sum(pv["replans"] for pv in per_vehicle.values()),
         "failed_solves": sum(pv["failed_solves"] for pv in per_vehicle.values()),
         "fallbacks": sum(pv["fallbacks"] for pv in per_vehicle.values()),
+        "safe_loiters": sum(pv["safe_loiters"] for pv in per_vehicle.values()),
         "solve_ms": percentiles_ms(all_times),
         "wall_s": rec.wall_s,
         "wall_per_sim_s": rec.wall_s / rec.scenario.duration_s,
         "per_vehicle": per_vehicle,
     }
     if window is not None:
-        a, b = np.searchsorted(rec.t_s, window[0]), np.searchsorted(rec.t_s, window[1])
-        wc, wo = coverage_overlap(views, int(a), int(b))
-        out["window"] = {"from_s": window[0], "to_s": window[1], "coverage": wc, "overlap": wo}
+        out["window"] = _window(rec, all_views, window)
     return out
