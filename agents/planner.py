@@ -72,6 +72,16 @@ _S0 = _C0 + Camera.size()
 N_CONSTANTS = _S0 + Surrogate.size()
 
 
+def holdability(tracks: Sequence[TargetTrack], wind_ne: np.ndarray, speed_min_m_s: float) -> float:
+    """How nearly one aircraft can hold a target in view by flying along with it: the
+    target's speed through the air mass against stall, squared, capped at 1 (0 for a
+    stationary target in calm air; 0.85 in a 20 kt wind at the paper's stall speed)."""
+    if not tracks:
+        return 0.0
+    air = [math.hypot(t.vel_ne_m_s[0] - wind_ne[0], t.vel_ne_m_s[1] - wind_ne[1]) for t in tracks]
+    return float(min(1.0, max(air) / speed_min_m_s) ** 2)
+
+
 class Planner:
     """Hermite–Simpson NLP for one aircraft; `solve` is the only per-cycle call."""
 
@@ -81,14 +91,16 @@ class Planner:
         self._last_lam: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- construction ---------------------------------------------------------------
-    def _constants(self, n_peers: int | None = None) -> np.ndarray:
+    def _constants(self, n_peers: int | None = None, holdable: float = 0.0) -> np.ndarray:
         """Per-vehicle numbers that enter the NLP as parameters, so that one compiled
         NLP serves every vehicle with the same grid and slot count."""
         c, lim = self.cfg, self.cfg.limits
-        # the overlap incentive only with two or more peers flying: with one, the team
-        # minimum already staggers the passes (paper case 4)
+        # The overlap incentive with two or more peers flying. With one, the team minimum
+        # staggers the passes as long as no aircraft can hold the target alone (paper case
+        # 4); as the wind (or the target) lets one hold it, the pair weight takes over.
         peers = c.n_peer_slots if n_peers is None else n_peers
-        w = c.weights if peers > 1 else replace(c.weights, overlap=0.0)
+        pair = c.weights.overlap_pair * holdable
+        w = c.weights if peers > 1 else replace(c.weights, overlap=pair if peers == 1 else 0.0)
         return np.array([c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
                          *w.pack(), *c.camera.pack(), *c.surrogate.pack()], dtype=float)
 
@@ -185,7 +197,7 @@ class Planner:
         xs[0] = x0
         track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
         parts = [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(),
-                 self._constants(len(peer_plans))]
+                 self._constants(len(peer_plans), holdability(tracks, wind_ne, cfg.limits.speed_min_m_s))]
         if cfg.n_targets > 1:
             parts.append(np.ones(cfg.n_targets) if pull is None else np.asarray(pull, dtype=float))
         par = np.concatenate(parts)

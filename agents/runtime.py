@@ -43,7 +43,9 @@ class PlanningAgent:
     ) -> Plan:
         """A plan to fly from t0_s: the new solution, or the last good one if the solve failed.
         `pull`: the distance pull per target (several targets: towards the assigned one)."""
-        res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=self.last_good, pull=pull)
+        # after a failed solve, start cold: a warm start from an ever older plan keeps failing
+        warm = self.last_good if self.consecutive_failures == 0 else None
+        res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=warm, pull=pull)
         self.last_result = res
         self.stats.replans += 1
         self.stats.solve_times_s.append(res.solve_time_s)

@@ -170,6 +170,7 @@ def _weights(t: Table) -> Weights:
         distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, positive),
         view=t.num("view", d.view, non_negative),
         overlap=t.num("overlap", d.overlap, non_negative),
+        overlap_pair=t.num("overlap_pair", d.overlap_pair, non_negative),
     )
     t.done()
     return w
