@@ -17,7 +17,7 @@ from typing import Any
 from cloverleaf.text import format_summary, membership_summary
 from coordinator import scheme_names
 from kernel.scenario import load_scenario
-from kernel.tables import ScenarioError
+from kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 
 log = logging.getLogger("cloverleaf")
 
@@ -79,7 +79,10 @@ def _mesh(args: argparse.Namespace, scenario_name: str, mode: str, name: str = "
     from cloverleaf.processes import MeshOptions
 
     tls = getattr(args, "tls", None)
-    return MeshOptions(mission=args.mission or scenario_name, mode=args.mode or mode,
+    mission = args.mission or scenario_name
+    if not NAME_RE.match(mission):  # it prefixes every key: no wildcards, no separators
+        raise ScenarioError(f"mission name {mission!r} (--mission or the scenario's name) must be {NAME_RULE}")
+    return MeshOptions(mission=mission, mode=args.mode or mode,
                        connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
                        lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name)
 

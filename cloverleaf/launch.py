@@ -27,7 +27,7 @@ from cloverleaf.processes import PARENT_ENV
 from coordinator import make_scheme, scheme_names
 from kernel.eventlog import last_record
 from kernel.scenario import load_scenario
-from kernel.tables import ScenarioError
+from kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +116,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
 
         make_mission_certs(cfg.tls_dir, ["sim", "router", *ids])
     mission = f"{scenario.name}-{os.getpid()}"
+    if not NAME_RE.match(mission):
+        raise ScenarioError(f"{cfg.scenario}: name {scenario.name!r} cannot name a mission: must be {NAME_RULE}")
     workdir = Path(tempfile.mkdtemp(prefix="cloverleaf-launch-"))
     logs = Path(cfg.log_dir) if cfg.log_dir else workdir
     logs.mkdir(parents=True, exist_ok=True)

@@ -128,7 +128,7 @@ def _camera(t: Table) -> Camera:
 
 
 def _vehicle(t: Table) -> VehicleSpec:
-    vid = t.text("id")
+    vid = t.name("id")
     alt = t.num("alt_m", 91.44, positive)
     limits = _limits(t.table("limits"))
     camera = _camera(t.table("camera"))
@@ -151,7 +151,7 @@ def _vehicle(t: Table) -> VehicleSpec:
 
 def _target(t: Table) -> TargetSpec:
     spec = TargetSpec(
-        id=t.text("id"),
+        id=t.name("id"),
         north_m=t.num("north_m", 0.0),
         east_m=t.num("east_m", 0.0),
         vel_north_m_s=t.num("vel_north_m_s", 0.0),
@@ -258,9 +258,11 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
 def load_scenario(path: str | Path, schemes: Sequence[str] | None = None) -> Scenario:
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such scenario file") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     return parse_scenario(data, str(path), schemes)

@@ -4,12 +4,19 @@ each error naming the file, the field path and the problem."""
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from typing import Any
 
 
 class ScenarioError(ValueError):
     """A scenario file is malformed; the message names the field and the problem."""
+
+
+# Names that become file names and key-expression chunks (vehicle and target ids, mission
+# names): no path separators, no wildcards, nothing a shell or Zenoh would read specially.
+NAME_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+NAME_RULE = "1-64 characters of [A-Za-z0-9_-]"
 
 
 
@@ -72,6 +79,13 @@ class Table:
             raise self.error(key, f"must be a non-empty string, got {value!r}")
         if choices and value not in choices:
             raise self.error(key, f"must be one of {list(choices)}, got {value!r}")
+        return value
+
+    def name(self, key: str) -> str:
+        """An identifier: a vehicle or target id (it names files and mesh keys)."""
+        value = self.text(key)
+        if not NAME_RE.match(value):
+            raise self.error(key, f"must be {NAME_RULE}, got {value!r}")
         return value
 
     def table(self, key: str) -> Table:

@@ -3,17 +3,15 @@ missions sharing a mesh (or a router) never see each other's messages."""
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
+from kernel.tables import NAME_RE, NAME_RULE
 from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg
-
-_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
 def check_name(kind: str, name: str) -> str:
-    if not _NAME.match(name):
-        raise ValueError(f"{kind} name must be 1-64 characters of [A-Za-z0-9_-], got {name!r}")
+    if not NAME_RE.match(name):
+        raise ValueError(f"{kind} name must be {NAME_RULE}, got {name!r}")
     return name
 
 

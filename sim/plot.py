@@ -40,7 +40,8 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
              summary: dict[str, Any] | None = None) -> None:
     fig = plt.figure(figsize=(9, 10))
     ax = fig.add_axes((0.1, 0.30, 0.85, 0.65))
-    tl = fig.add_axes((0.1, 0.06, 0.85, 0.17))
+    several = len(rec.scenario.targets) > 1
+    tl = fig.add_axes((0.16, 0.06, 0.79, 0.17) if several else (0.1, 0.06, 0.85, 0.17))
     t = rec.t_s
     marks = np.flatnonzero(np.isclose(np.mod(t + 1e-9, mark_every_s), 0.0, atol=rec.scenario.step_s / 2))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -80,7 +81,7 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
         for i, vid in enumerate(rec.tracks):
             row = len(rows)
             tl.broken_barh(_runs(views[i], t), (row - 0.4, 0.8), color=colors[i % len(colors)])
-            rows.append(vid if len(rec.scenario.targets) == 1 else f"{vid} → {spec.id}")
+            rows.append(f"{vid} → {spec.id}" if several else vid)
     tl.set_yticks(range(len(rows)), rows)
     tl.set_xlim(t[0], t[-1])
     tl.set_xlabel("mission time [s]")

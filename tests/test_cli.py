@@ -41,3 +41,12 @@ def test_run_writes_json_and_plot(scenario_dir, tmp_path):
     assert data["per_vehicle"]["uav1"]["replans"] == 25
     assert png.stat().st_size > 10_000
     assert "coverage" in out.stdout
+
+
+def test_hostile_names_are_refused_before_anything_runs(tmp_path, scenario_dir):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b"\xff\xfe\x00garbage")
+    out = cli("run", str(bad))
+    assert out.returncode == 2 and "UTF-8" in out.stderr and "Traceback" not in out.stderr
+    out = cli("agent", "--id", "uav1", "--mission", "m/*", str(scenario_dir / "case4.toml"))
+    assert out.returncode == 2 and "mission name" in out.stderr

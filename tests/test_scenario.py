@@ -58,6 +58,10 @@ def test_base_parses():
         (BASE.replace("speed_m_s = 20.0", "speed_m_s = 40.0"), "vehicles[0].initial.speed_m_s", "within"),
         (BASE.replace('id = "uav1"', 'id = "uav1"\nalt_m = -5'), "vehicles[0].alt_m", "> 0"),
         (BASE.replace('id = "uav1"', 'id = "uav1"\ncolour = "red"'), "vehicles[0].colour", "unknown key"),
+        # ids name log files and Zenoh keys: no path separators, no wildcards
+        (BASE.replace('id = "uav1"', 'id = "../../etc/passwd"'), "vehicles[0].id", "[A-Za-z0-9_-]"),
+        (BASE.replace('id = "uav1"', 'id = "uav/*"'), "vehicles[0].id", "[A-Za-z0-9_-]"),
+        (BASE.replace('id = "tgt1"', 'id = "t**"'), "targets[0].id", "[A-Za-z0-9_-]"),
         (BASE + "[planner]\nscheme = 'anarchy'\n", "planner.scheme", "must be one of"),
         (BASE + "[planner]\nsegments = 1\n", "planner.segments", "within"),
         (BASE + "[planner]\nreplan_s = 30.0\n", "planner.replan_s", "shorter than horizon_s"),
@@ -87,4 +91,11 @@ def test_missing_and_malformed_files(tmp_path):
     bad = tmp_path / "broken.toml"
     bad.write_text("duration_s = = 3")
     with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(bad)
+
+
+def test_a_file_that_is_not_utf8_is_a_scenario_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ScenarioError, match="not a UTF-8 text file"):
         load_scenario(bad)
