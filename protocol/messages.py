@@ -108,6 +108,7 @@ class StatusMsg:
     note: str = ""
     # membership changes this agent saw: (agent, alive, mission t_s, unix wall time)
     events: tuple[tuple[str, bool, float, float], ...] = ()
+    safe_loiters: int = 0  # replans that gave up on the optimiser and flew the safe loiter
 
 
 Message = PlanMsg | StateMsg | TargetMsg | TickMsg | StatusMsg

@@ -21,5 +21,5 @@ def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dic
             continue
         stats[vid] = SolveStats(solve_times_s=[float(x) / 1e3 for x in st.solve_ms],
                                 iterations=[int(x) for x in st.iterations], replans=st.replans,
-                                failed_solves=st.failed_solves, fallbacks=st.fallbacks)
+                                failed_solves=st.failed_solves, fallbacks=st.fallbacks, safe_loiters=st.safe_loiters)
     return stats

@@ -150,3 +150,13 @@ def test_memory_transport_delivers_by_key():
 def test_plan_msg_size_is_small():
     assert len(encode(SAMPLES["plan"])) < 1200
     assert replace(SAMPLES["plan"], fallback=True).fallback
+
+
+def test_status_carries_safe_loiters_and_old_statuses_still_decode():
+    from dataclasses import replace
+
+    msg = replace(SAMPLES["status"], safe_loiters=3)
+    assert decode(encode(msg)).safe_loiters == 3
+    old = msgpack.unpackb(encode(SAMPLES["status"]))
+    old.pop("safe_loiters")  # a version-1 status from before the field
+    assert decode(msgpack.packb(old)).safe_loiters == 0
