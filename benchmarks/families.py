@@ -10,9 +10,10 @@ at its top speed within the first third of the mission):
   C  2 or 3 targets (stationary or up to 12 m/s), two UAVs per target
   D  2 UAVs, one target moving at 0-20 m/s in any direction
   E  as many UAVs as targets (2 or 3 of each): every aircraft must take its own
-Aircraft fly 100 ft apart from 300 ft, start at 20 m/s. Planner settings are the defaults
-a user is told to use: 4 objective samples per segment with three or more UAVs or in
-wind, and in wind the 30 s horizon of the paper's wind case.
+Aircraft fly 100 ft apart from 300 ft, start at 20 m/s. Planner settings are the ones the
+README tells a user to pick: 4 objective samples per segment for any team, and in wind
+the 30 s horizon of the paper's wind case (chosen on tuning seeds 1000-1009: D's median
+0.945 -> 0.979 and overlap 0.248 -> 0.032 with 4 samples, A and E unchanged).
 
 Seeds: reported figures use seeds 0..K-1 (the default); tune on others (--seed-base 1000).
 Prints per family the median and 10th percentile of per-target coverage, the median
@@ -103,7 +104,9 @@ def make_scenario(family: str, seed: int, duration_s: float) -> dict[str, Any]:
     else:
         raise RuntimeError(f"family {family} seed {seed}: no feasible scenario in 1000 draws")
     windy = math.hypot(*wind) > 0.5
-    planner: dict[str, Any] = {"samples_per_segment": 4 if (n_uav >= 3 or windy) else 2}
+    # the README's settings for a team: 4 objective samples per segment (hand-overs need
+    # sub-second timing); in wind also the 30 s horizon of the paper's wind case
+    planner: dict[str, Any] = {"samples_per_segment": 4 if n_uav >= 2 else 2}
     if windy:
         planner["horizon_s"] = 30.0
     return {"name": f"{family}{seed}", "duration_s": duration_s, "wind": {"north_m_s": wind[0], "east_m_s": wind[1]},
@@ -111,9 +114,14 @@ def make_scenario(family: str, seed: int, duration_s: float) -> dict[str, Any]:
             "targets": [{"id": f"tgt{j + 1}", **t} for j, t in enumerate(targets)]}
 
 
-def run_one(job: tuple[str, int, float]) -> dict[str, Any]:
-    family, seed, duration_s = job
+def run_one(job: tuple[str, int, float, dict[str, Any]]) -> dict[str, Any]:
+    family, seed, duration_s, overrides = job
     data = make_scenario(family, seed, duration_s)
+    for key, value in overrides.items():  # --planner KEY=VALUE (weights as weights.NAME)
+        if key.startswith("weights."):
+            data["planner"].setdefault("weights", {})[key.split(".", 1)[1]] = value
+        else:
+            data["planner"][key] = value
     start = time.perf_counter()
     out = summarize(run_closed_loop(parse_scenario(data, f"{family}{seed}")))
     return {"family": family, "seed": seed, "n_uav": len(data["vehicles"]), "n_targets": len(data["targets"]),
@@ -138,10 +146,14 @@ def main() -> int:
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--duration", type=float, default=180.0, help="mission length, s")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--planner", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a [planner] setting in every scenario (tuning), e.g. samples_per_segment=4 "
+                         "or weights.overlap_pair=1")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     fams = args.families.split(",")
-    jobs = [(f, s, args.duration) for f in fams for s in range(args.seed_base, args.seed_base + args.seeds)]
+    overrides = {k: json.loads(v) for k, v in (o.split("=", 1) for o in args.planner)}
+    jobs = [(f, s, args.duration, overrides) for f in fams for s in range(args.seed_base, args.seed_base + args.seeds)]
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.workers) as pool:
@@ -162,6 +174,7 @@ def main() -> int:
     print(f"{len(rows)} runs in {elapsed / 60:.1f} min on {args.workers} workers")
     if args.json:
         out = {"seeds": [args.seed_base, args.seed_base + args.seeds - 1], "duration_s": args.duration,
+               "planner_overrides": overrides,
                "elapsed_s": round(elapsed, 1), "families": figures, "runs": rows}
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0

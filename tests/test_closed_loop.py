@@ -24,20 +24,14 @@ def test_case1_fast_target_stays_in_view(scenario_dir):
 
 def test_case2_cloverleaf(scenario_dir):
     _, out = run(scenario_dir, "case2")
-    assert out["coverage"] >= 0.40
+    assert out["coverage"] >= 0.45  # SPEC §7
     assert out["max_range_m"] < 250.0  # it stays over the target once there
 
 
-@pytest.mark.xfail(reason="the planner reaches 0.88 on case 3 (README, 'What does not work yet'); "
-                          "the issue's floor is 0.97", strict=True)
-def test_case3_slow_target_issue_floor(scenario_dir):
+def test_case3_slow_target_floor(scenario_dir):
     _, out = run(scenario_dir, "case3")
-    assert out["coverage"] >= 0.97
-
-
-def test_case3_slow_target_regression_floor(scenario_dir):
-    _, out = run(scenario_dir, "case3")
-    assert out["coverage"] >= 0.80
+    # SPEC §7: clipped at stall an independent implementation reaches 0.872; floor 0.86
+    assert out["coverage"] >= 0.86
     # midpoint speed limits on: the plans never ask for less than stall, so the
     # simulator (almost) never has to hold the speed up
     assert out["per_vehicle"]["uav1"]["speed_saturations"] <= 20
