@@ -187,6 +187,16 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]")
         limit = cfg.timeout_s or 300.0 + 5.0 * scenario.duration_s / max(cfg.speed, 1e-3)
         wall0 = time.monotonic()
+
+        def over_time(sim: subprocess.Popen[Any] = sim) -> None:
+            # a silent simulator would never reach the check in the loop below
+            failures["launcher"] = f"mission exceeded its wall-time limit of {limit:.0f} s"
+            with contextlib.suppress(ProcessLookupError):
+                sim.terminate()
+
+        watchdog = threading.Timer(limit, over_time)
+        watchdog.daemon = True
+        watchdog.start()
         assert sim.stdout is not None
         for line in sim.stdout:
             if line.startswith("progress "):
@@ -204,7 +214,11 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             if time.monotonic() - wall0 > limit:
                 failures["launcher"] = f"mission exceeded its wall-time limit of {limit:.0f} s"
                 break
-        sim.wait(timeout=30)
+        watchdog.cancel()
+        try:
+            sim.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            failures["sim"] = "did not exit within 30 s of closing its output; stopped"
     except KeyboardInterrupt:
         failures["launcher"] = "interrupted (SIGINT/SIGTERM)"
     finally:

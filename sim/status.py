@@ -15,9 +15,17 @@ def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dic
     stats = {}
     for vid in team:
         st = status.get(vid)
-        if st is None or st.state != "final":
-            log.warning("no final status from %s: its solve statistics are missing", vid)
+        if st is None:
+            log.warning("no status at all from %s: its solve statistics are missing", vid)
             stats[vid] = SolveStats()
+            continue
+        if st.state != "final":
+            # an agent that died keeps the counts of its last interim status (sent every
+            # second); only its solve times travel in the final one
+            log.warning("no final status from %s: its counts are from its last status at t=%.1f s, "
+                        "its solve times are missing", vid, st.t_s)
+            stats[vid] = SolveStats(replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
+                                    safe_loiters=st.safe_loiters)
             continue
         stats[vid] = SolveStats(solve_times_s=[float(x) / 1e3 for x in st.solve_ms],
                                 iterations=[int(x) for x in st.iterations], replans=st.replans,

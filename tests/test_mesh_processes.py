@@ -8,6 +8,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -18,10 +19,25 @@ pytestmark = pytest.mark.slow
 CLI = [sys.executable, "-m", "cloverleaf.cli"]
 
 
+# Every process this test file starts (and theirs, orphans included) inherits this marker;
+# other cloverleaf processes on the machine do not count.
+MARKER = f"CLOVERLEAF_TEST_RUN={os.getpid()}-{time.time_ns()}"
+os.environ[MARKER.split("=")[0]] = MARKER.split("=")[1]
+
+
 def our_processes():
-    """cloverleaf processes started by this test session (children of this pytest)."""
-    out = subprocess.run(["pgrep", "-f", "cloverleaf.cli"], capture_output=True, text=True).stdout.split()
-    return [int(p) for p in out if int(p) != os.getpid()]
+    """Processes started by this test module: those whose environment carries MARKER."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            env = (proc / "environ").read_bytes().split(b"\0")
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        if MARKER.encode() in env:
+            found.append(int(proc.name))
+    return found
 
 
 def wait_gone(timeout=10.0):
@@ -190,6 +206,7 @@ def test_survivors_drop_a_dead_or_frozen_agent_and_keep_covering(scenario_dir, t
     assert all(m["after_s"] is not None and m["after_s"] <= 2.0 for m in left)
     assert out["window"]["coverage"] >= 0.93
     assert out["mesh"]["failures"] == {}  # an injected fault is not a failure
+    assert out["per_vehicle"]["uav3"]["replans"] > 0  # its last interim counts are kept
 
 
 def test_late_joiner_joins_the_stagger(scenario_dir, tmp_path):

@@ -98,7 +98,15 @@ def test_surrogate_within_stated_bound_away_from_edges():
     away = np.abs(exact - 1.0) >= margin
     assert away.sum() > 1000 and (exact[away] < 1).sum() > 100
     assert np.max(np.abs(approx[away] - exact[away])) <= bound
-    # In view or out, the surrogate keeps the order of the exact cost near the centre.
+    # Out of view (exact = 1) the bound holds too where the target is clearly outside the
+    # image: the unclipped projection at least `margin` beyond the edge.
+    r_bx, r_by, r_bz = line_of_sight_body(x, bank, H, tgt)
+    depth = np.where(r_bz > 0, r_bz, 1.0)
+    raw = np.maximum((2 * CAM.focal_px * r_bx / (CAM.width_px * depth)) ** 2,
+                     (2 * CAM.focal_px * r_by / (CAM.height_px * depth)) ** 2)
+    outside = (r_bz > 0) & (raw >= 1.0 + margin)
+    assert outside.sum() > 1000 and np.all(exact[outside] == 1.0)
+    assert np.max(np.abs(approx[outside] - 1.0)) <= bound
     assert np.all(np.isfinite(approx))
 
 

@@ -106,8 +106,9 @@ def test_agent_falls_back_to_last_good_plan():
 def test_wall_time_budget_bounds_a_solve():
     tight = Planner(PlannerConfig(max_wall_s=0.001, max_iter=1000))
     res = tight.solve(np.array([-700.0, 600.0, 12.0, 2.0]), 0.0, STATIONARY, np.zeros(2))
-    assert res.solve_time_s < 0.5  # the budget stops IPOPT; generous for a slow machine
-    assert isinstance(res.success, bool)
+    # the budget, not convergence or the iteration cap, ended it; and it says so
+    assert res.status == "Maximum_WallTime_Exceeded" and not res.success
+    assert res.iterations < 1000
 
 
 def _midpoint_speeds(plan):

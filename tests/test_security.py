@@ -37,7 +37,7 @@ def test_agent_cannot_publish_on_another_agents_plan_key(pki, router):
     u1, u2 = client(router, good, "uav1"), client(router, good, "uav2")
     try:
         got = []
-        u2.subscribe("cloverleaf/m/plan/*", lambda k, p: got.append((k, p)))
+        u2.subscribe("cloverleaf/m/**", lambda k, p: got.append((k, p)))  # everything, the tick key too
         time.sleep(0.5)
         u1.publish("cloverleaf/m/plan/uav1", b"own")
         u1.publish("cloverleaf/m/plan/uav2", b"forged")
