@@ -11,7 +11,16 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from cloverleaf.commands import cmd_agent, cmd_certs, cmd_launch, cmd_report, cmd_router, cmd_run, cmd_sim
+from cloverleaf.commands import (
+    cmd_agent,
+    cmd_certs,
+    cmd_launch,
+    cmd_prepare,
+    cmd_report,
+    cmd_router,
+    cmd_run,
+    cmd_sim,
+)
 from coordinator import scheme_names
 from kernel.tables import ScenarioError
 
@@ -160,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
     router.add_argument("--zenoh-config", metavar="FILE")
     router.add_argument("--tls", metavar="DIR", help="mutual TLS and per-agent access rules (cloverleaf certs)")
     router.set_defaults(func=cmd_router)
+
+    prepare = sub.add_parser("prepare", help="compile every planner a scenario needs into the cache, "
+                                             "before a flight (or a first launch)")
+    prepare.add_argument("scenario", nargs="+", help="scenario TOML file(s)")
+    prepare.set_defaults(func=cmd_prepare)
 
     certs = sub.add_parser("certs", help="make a test CA and one certificate per process, for --tls")
     certs.add_argument("dir")

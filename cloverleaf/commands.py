@@ -195,3 +195,24 @@ def cmd_launch(args: argparse.Namespace) -> int:
     for who, why in failures.items():
         print(f"cloverleaf launch: {who} {why}", file=sys.stderr)
     return 1 if failures else 0
+
+
+def cmd_prepare(args: argparse.Namespace) -> int:
+    """Build (and so compile and cache) the planner of every vehicle of every scenario given:
+    each distinct problem structure compiles once, and later processes load it at once."""
+    import time
+
+    from agents.planner import Planner
+
+    for path in args.scenario:
+        scenario = load_scenario(path, scheme_names())
+        seen = set()
+        start = time.perf_counter()
+        for v in scenario.vehicles:
+            cfg = scenario.planner_config(v.id)
+            if cfg in seen:
+                continue
+            seen.add(cfg)
+            Planner(cfg)
+        print(f"{path}: {len(scenario.vehicles)} planner(s) ready in {time.perf_counter() - start:.1f} s")
+    return 0

@@ -50,3 +50,9 @@ def test_hostile_names_are_refused_before_anything_runs(tmp_path, scenario_dir):
     assert out.returncode == 2 and "UTF-8" in out.stderr and "Traceback" not in out.stderr
     out = cli("agent", "--id", "uav1", "--mission", "m/*", str(scenario_dir / "case4.toml"))
     assert out.returncode == 2 and "mission name" in out.stderr
+
+
+def test_prepare_builds_every_planner_of_a_scenario(scenario_dir):
+    out = cli("prepare", str(scenario_dir / "case4.toml"))
+    assert out.returncode == 0, out.stderr
+    assert "2 planner(s) ready" in out.stdout
