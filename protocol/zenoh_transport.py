@@ -82,26 +82,31 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
 
 def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     """Access control for a router: everyone may subscribe, query and hold liveliness
-    tokens on cloverleaf keys, but each agent may put only on its own plan and status keys,
-    and only the simulator on states, target fixes and ticks."""
-    everything = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
-                  "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
-    reading = [m for m in everything if m not in ("put", "delete")]
+    tokens on cloverleaf keys, but each agent may put only on its own plan and status keys
+    and answer queries only for its own plan key (a late joiner cannot be handed a forged
+    plan), and only the simulator may put states, target fixes and ticks."""
+    reading = ["declare_subscriber", "query", "liveliness_token", "declare_liveliness_subscriber",
+               "liveliness_query"]
     rules = [
         {"id": "read", "permission": "allow", "flows": ["ingress", "egress"], "messages": reading,
          "key_exprs": ["cloverleaf/**", "@/**"]},
-        {"id": "deliver", "permission": "allow", "flows": ["egress"], "messages": ["put", "delete"],
-         "key_exprs": ["cloverleaf/**"]},
+        {"id": "deliver", "permission": "allow", "flows": ["egress"],
+         "messages": ["put", "delete", "declare_queryable", "reply"], "key_exprs": ["cloverleaf/**", "@/**"]},
+        {"id": "answer-admin", "permission": "allow", "flows": ["ingress"], "messages": ["declare_queryable", "reply"],
+         "key_exprs": ["@/**"]},
         {"id": "sim-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
          "key_exprs": ["cloverleaf/*/state/*", "cloverleaf/*/target/*", "cloverleaf/*/tick"]},
     ]
     subjects = [{"id": sim, "cert_common_names": [sim]}]
-    policies = [{"id": "sim", "rules": ["read", "deliver", "sim-writes"], "subjects": [sim]}]
+    policies = [{"id": "sim", "rules": ["read", "deliver", "answer-admin", "sim-writes"], "subjects": [sim]}]
     for a in agents:
         rules.append({"id": f"{a}-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
                       "key_exprs": [f"cloverleaf/*/plan/{a}", f"cloverleaf/*/status/{a}"]})
+        rules.append({"id": f"{a}-answers", "permission": "allow", "flows": ["ingress"],
+                      "messages": ["declare_queryable", "reply"], "key_exprs": [f"cloverleaf/*/plan/{a}"]})
         subjects.append({"id": a, "cert_common_names": [a]})
-        policies.append({"id": a, "rules": ["read", "deliver", f"{a}-writes"], "subjects": [a]})
+        policies.append({"id": a, "rules": ["read", "deliver", "answer-admin", f"{a}-writes", f"{a}-answers"],
+                         "subjects": [a]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 

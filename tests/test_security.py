@@ -52,6 +52,26 @@ def test_agent_cannot_publish_on_another_agents_plan_key(pki, router):
         u2.close()
 
 
+def test_an_agent_cannot_answer_a_query_for_another_agents_plan(pki, router):
+    """A late joiner asks for every peer's latest plan: a forger (uav1) serving uav2's key
+    is refused by the router, and uav2's own answer comes through."""
+    good, _ = pki
+    u1, u2, sim = client(router, good, "uav1"), client(router, good, "uav2"), client(router, good, "sim")
+    try:
+        u1.serve("cloverleaf/m/plan/uav1", lambda: b"own")
+        u1.serve("cloverleaf/m/plan/uav2", lambda: b"forged")
+        time.sleep(0.5)
+        # (one reply per key survives a query's consolidation, so ask before uav2 answers too)
+        assert sorted(sim.query("cloverleaf/m/plan/*", 2.0)) == [("cloverleaf/m/plan/uav1", b"own")]
+        u2.serve("cloverleaf/m/plan/uav2", lambda: b"genuine")
+        time.sleep(0.5)
+        got = sorted(sim.query("cloverleaf/m/plan/*", 2.0))
+        assert got == [("cloverleaf/m/plan/uav1", b"own"), ("cloverleaf/m/plan/uav2", b"genuine")]
+    finally:
+        for t in (u1, u2, sim):
+            t.close()
+
+
 def test_certificate_from_another_ca_is_refused(pki, router):
     _, other = pki
     with pytest.raises(Exception, match=r"(?i)unable to connect"):
