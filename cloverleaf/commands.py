@@ -84,7 +84,8 @@ def _mesh(args: argparse.Namespace, scenario_name: str, mode: str, name: str = "
         raise ScenarioError(f"mission name {mission!r} (--mission or the scenario's name) must be {NAME_RULE}")
     return MeshOptions(mission=mission, mode=args.mode or mode,
                        connect=tuple(args.connect), listen=tuple(args.listen), zenoh_config=args.zenoh_config,
-                       lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name)
+                       lease_ms=getattr(args, "lease_ms", 1000), tls_dir=tls, tls_name=name,
+                       mode_given=args.mode is not None)
 
 
 def _default_endpoint(args: argparse.Namespace) -> str:

@@ -45,6 +45,7 @@ class MeshOptions:
     lease_ms: int | None = 1000  # a silent peer is gone after this: membership reacts within ~1 s
     tls_dir: str | None = None  # certificates from `cloverleaf certs`
     tls_name: str | None = None  # this process's certificate (its common name)
+    mode_given: bool = True  # False: `mode` is the process's default, which a --zenoh-config file may override
 
     def settings(self) -> ZenohSettings:
         acl = None
@@ -53,7 +54,7 @@ class MeshOptions:
             acl = mission_acl([n for n in names if n not in ("sim", "router")])
         return ZenohSettings(mode=self.mode, connect=self.connect, listen=self.listen,
                              config_file=self.zenoh_config, lease_ms=self.lease_ms, tls_dir=self.tls_dir,
-                             tls_name=self.tls_name, acl=acl)
+                             tls_name=self.tls_name, acl=acl, mode_given=self.mode_given)
 
 
 def on_shutdown(stop: Callable[[], None]) -> None:

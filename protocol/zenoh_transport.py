@@ -34,7 +34,11 @@ class ZenohSettings:
     tls_dir: str | None = None  # from `cloverleaf certs`: ca.pem, NAME.pem, NAME-key.pem
     tls_name: str | None = None  # whose certificate this process presents
     acl: dict[str, Any] | None = None  # a Zenoh access_control block (routers)
+    mode_given: bool = True  # False: `mode` is only this process's default (a config file may set it)
     extra: dict[str, str] = field(default_factory=dict)  # json5 path -> json5 value
+
+
+ZENOH_LEASE_MS = "10000"  # Zenoh's own default lease, as `Config.get_json` reports it
 
 
 def build_config(s: ZenohSettings) -> zenoh.Config:
@@ -45,8 +49,14 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
         cfg = zenoh.Config.from_file(str(path))
     else:
         cfg = zenoh.Config()
-    cfg.insert_json5("mode", json.dumps(s.mode))
-    if not s.config_file or not s.multicast_scouting:
+    # With a config file, cloverleaf's defaults fill in only what the file leaves unset;
+    # options given on the command line override both.
+    def unset(key: str) -> bool:
+        return not s.config_file or cfg.get_json(key) in ("null", "")
+
+    if s.mode_given or unset("mode"):
+        cfg.insert_json5("mode", json.dumps(s.mode))
+    if s.multicast_scouting or unset("scouting/multicast/enabled"):
         cfg.insert_json5("scouting/multicast/enabled", json.dumps(s.multicast_scouting))
     if s.connect:
         cfg.insert_json5("connect/endpoints", json.dumps(list(s.connect)))
@@ -55,7 +65,8 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
     elif not s.config_file and s.mode != "client":
         # never listen on every interface unless asked to
         cfg.insert_json5("listen/endpoints", json.dumps(["tcp/127.0.0.1:0"]))
-    if s.lease_ms is not None:
+    # (Zenoh reports its own 10 s lease for a file that does not set one)
+    if s.lease_ms is not None and (not s.config_file or cfg.get_json("transport/link/tx/lease") == ZENOH_LEASE_MS):
         cfg.insert_json5("transport/link/tx/lease", str(int(s.lease_ms)))
         cfg.insert_json5("transport/link/tx/keep_alive", "4")
     if s.tls_dir:

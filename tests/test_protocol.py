@@ -160,3 +160,20 @@ def test_status_carries_safe_loiters_and_old_statuses_still_decode():
     old = msgpack.unpackb(encode(SAMPLES["status"]))
     old.pop("safe_loiters")  # a version-1 status from before the field
     assert decode(msgpack.packb(old)).safe_loiters == 0
+
+
+def test_a_zenoh_config_file_is_respected_and_the_command_line_overrides_it(tmp_path):
+    from protocol.zenoh_transport import ZenohSettings, build_config
+
+    f = tmp_path / "z.json5"
+    f.write_text('{mode: "peer", scouting: {multicast: {enabled: true}}, transport: {link: {tx: {lease: 5000}}}}')
+    cfg = build_config(ZenohSettings(mode="client", config_file=str(f), lease_ms=1000, mode_given=False))
+    assert cfg.get_json("mode") == '"peer"' and cfg.get_json("scouting/multicast/enabled") == "true"
+    assert cfg.get_json("transport/link/tx/lease") == "5000"
+    explicit = build_config(ZenohSettings(mode="client", config_file=str(f), lease_ms=1000, mode_given=True))
+    assert explicit.get_json("mode") == '"client"'
+    bare = tmp_path / "bare.json5"
+    bare.write_text("{}")
+    cfg = build_config(ZenohSettings(mode="client", config_file=str(bare), lease_ms=1000, mode_given=False))
+    assert cfg.get_json("mode") == '"client"' and cfg.get_json("scouting/multicast/enabled") == "false"
+    assert cfg.get_json("transport/link/tx/lease") == "1000"  # cloverleaf's default where the file is silent
