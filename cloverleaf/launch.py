@@ -199,6 +199,9 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         watchdog.start()
         assert sim.stdout is not None
         for line in sim.stdout:
+            if line.startswith("not-ready "):
+                failures["mission"] = (f"did not run: agent(s) {', '.join(line.split()[1:])} were not ready in time "
+                                       "(see their logs; `cloverleaf prepare` compiles the planners ahead)")
             if line.startswith("progress "):
                 t_now = float(line.split()[1])
                 bar.update(min(t_now, bar.total) - bar.n)
@@ -244,6 +247,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     if interrupted.is_set() and not record_file.exists():
         raise LaunchError("interrupted before the simulator wrote its record")
     if not record_file.exists():
+        if "mission" in failures:
+            raise LaunchError(f"the mission {failures['mission']}")
         raise LaunchError(f"no run record: {failures or 'simulator wrote nothing'}")
     record = load_record(record_file, scenario)
     record.extra["faults"] = locals().get("applied", [])

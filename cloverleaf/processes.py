@@ -27,6 +27,7 @@ from protocol.transport import Transport
 from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
 from sim.node import SimConfig, SimNode
 from sim.record import save_record
+from sim.status import AgentsNotReady
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +91,12 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
             print(line, flush=True)
         print("ready", flush=True)
         report = (lambda t: print(f"progress {t:.1f}", flush=True)) if progress else None
-        record = node.run(progress=report)
+        try:
+            record = node.run(progress=report)
+        except AgentsNotReady as exc:
+            log.error("%s", exc)
+            print(f"not-ready {' '.join(exc.missing)}", flush=True)
+            return 3
         if record_path:
             save_record(record, record_path)
             log.info("wrote run record %s", record_path)

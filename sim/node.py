@@ -33,7 +33,7 @@ from protocol.transport import Transport
 from sim.fleet import FleetOptions
 from sim.fleets import make_fleet
 from sim.record import Recorder, RunRecord
-from sim.status import collect_stats
+from sim.status import AgentsNotReady, collect_stats
 from sim.world import World
 
 log = logging.getLogger(__name__)
@@ -153,21 +153,26 @@ class SimNode:
         self.transport.publish(self.keys.tick(), encode(msg))
 
     # -- phases ---------------------------------------------------------------------
-    def wait_for_agents(self) -> list[str]:
-        """Wait until every agent reports ready; returns the ones that never did."""
+    def wait_for_agents(self) -> None:
+        """Wait until every agent reports ready (saying so every 15 s: a first run compiles
+        the NLPs); raise `AgentsNotReady` naming the ones that never did."""
         if not self.cfg.wait_for_agents:
-            return []
+            return
         late = {a for a, _ in self.cfg.late}
-        deadline = time.monotonic() + self.cfg.ready_timeout_s
-        while time.monotonic() < deadline and not self.stop_event.is_set():
+        start = time.monotonic()
+        said = start
+        while time.monotonic() - start < self.cfg.ready_timeout_s and not self.stop_event.is_set():
             self._drain(0.05)
             missing = [v for v in self.team if v not in late and v not in self.ready]
             if not missing:
-                return []
+                return
+            if time.monotonic() - said >= 15.0:
+                said = time.monotonic()
+                log.warning("waiting for agents %s to be ready (%.0f s; a first run on a machine compiles "
+                            "their NLPs, `cloverleaf prepare` does it ahead)", ", ".join(missing), said - start)
         missing = [v for v in self.team if v not in late and v not in self.ready]
-        if missing:
-            log.warning("starting without agents %s: no status within %.0f s", missing, self.cfg.ready_timeout_s)
-        return missing
+        if missing and not self.stop_event.is_set():
+            raise AgentsNotReady(missing, self.cfg.ready_timeout_s)
 
     def _step(self, lockstep: bool) -> None:
         """One simulator step under the fleet's controls, then the fleet reports it."""

@@ -11,6 +11,14 @@ from protocol.messages import StatusMsg
 log = logging.getLogger(__name__)
 
 
+class AgentsNotReady(RuntimeError):
+    """The mission did not start: these agents never reported ready."""
+
+    def __init__(self, missing: list[str], waited_s: float) -> None:
+        super().__init__(f"the mission did not run: agent(s) {', '.join(missing)} not ready within {waited_s:.0f} s")
+        self.missing = missing
+
+
 def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dict[str, SolveStats]:
     stats = {}
     for vid in team:

@@ -178,3 +178,12 @@ def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
     overflows = agent.inbox.overflows + agent.link.inbox.overflows  # the link's state queue is short
     assert handled + overflows == n + 1  # and the agent's own liveliness token
     assert agent.dropped >= n - decodable  # every undecodable message was counted
+
+
+def test_the_simulator_does_not_fly_a_mission_without_its_agents(case4):
+    from sim.status import AgentsNotReady
+
+    sim = SimNode(case4, SimConfig(mission="m", ready_timeout_s=0.3), MemoryTransport(MemoryBus()))
+    with pytest.raises(AgentsNotReady, match="uav1, uav2 not ready") as err:
+        sim.run()
+    assert err.value.missing == ["uav1", "uav2"]
