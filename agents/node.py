@@ -177,7 +177,7 @@ class AgentNode:
 
     def _publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
         msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
-                                fallback=fallback)
+                                fallback=fallback, sent_unix_s=time.time())
         data = encode(msg)
         self._last_plan_bytes = data
         self._last_plan = plan

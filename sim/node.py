@@ -33,7 +33,7 @@ from protocol.transport import Transport
 from sim.fleet import FleetOptions
 from sim.fleets import make_fleet
 from sim.record import Recorder, RunRecord
-from sim.status import AgentsNotReady, collect_stats
+from sim.status import AgentsNotReady, collect_stats, latency_ms
 from sim.world import World
 
 log = logging.getLogger(__name__)
@@ -112,6 +112,8 @@ class SimNode:
         if isinstance(msg, PlanMsg) and msg.sender in self.team:
             plan = msg.to_plan()
             self.counters.plans_received += 1
+            if msg.sent_unix_s > 0:  # publish to intake, on the two hosts' wall clocks
+                self.counters.plan_latency_s.append(time.time() - msg.sent_unix_s)
             self.cycle_plans[(msg.sender, msg.cycle, msg.round)] = plan
             if self.cfg.clock == "realtime":
                 prev = self.plan_msgs.get(msg.sender)
@@ -285,6 +287,7 @@ class SimNode:
         record.extra.update({
             "clock": self.cfg.clock, "speed": self.cfg.speed, "startup_s": start - wall0,
             "sim_dropped_messages": self.inbox.dropped, "missing_plans": self.counters.missing_plans,
+            "plan_latency_ms": latency_ms(self.counters.plan_latency_s),
             "agent_dropped_messages": {v: (self.status[v].dropped_messages if v in self.status else None)
                                        for v in self.team},
         })

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 
+import numpy as np
+
 from kernel.stats import SolveStats
 from protocol.messages import StatusMsg
 
@@ -17,6 +19,14 @@ class AgentsNotReady(RuntimeError):
     def __init__(self, missing: list[str], waited_s: float) -> None:
         super().__init__(f"the mission did not run: agent(s) {', '.join(missing)} not ready within {waited_s:.0f} s")
         self.missing = missing
+
+
+def latency_ms(latencies_s: list[float]) -> dict[str, float | int | None]:
+    """Median and p99 of the plan messages' latency, publish to the simulator's intake."""
+    if not latencies_s:
+        return {"n": 0, "median": None, "p99": None}
+    ms = np.asarray(latencies_s) * 1e3
+    return {"n": len(ms), "median": float(np.median(ms)), "p99": float(np.percentile(ms, 99))}
 
 
 def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dict[str, SolveStats]:

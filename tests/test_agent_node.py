@@ -84,6 +84,11 @@ def test_sequential_agent_waits_for_its_predecessor_but_not_forever(case4):
 
 
 @pytest.mark.slow
+def mesh_plans(scenario, scheme):
+    cycles = round(scenario.duration_s / scenario.planner.replan_s)
+    return cycles * len(scenario.vehicles) * (1 if scheme == "sequential" else scenario.planner.consensus_rounds)
+
+
 @pytest.mark.parametrize("scheme", ["sequential", "consensus"])
 def test_in_memory_mesh_matches_one_process_loop(case4, scheme):
     """Same planner, same order, same plans: the lockstep mesh flies the same mission."""
@@ -101,6 +106,8 @@ def test_in_memory_mesh_matches_one_process_loop(case4, scheme):
     rec = sim.run()
     for t in threads:
         t.join(10)
+    lat = rec.extra["plan_latency_ms"]
+    assert lat["n"] == mesh_plans(short, scheme) and lat["median"] >= 0.0  # every plan was timed
     ref_rec = run_closed_loop(short)
     mesh, ref = summarize(rec), summarize(ref_rec)
     assert mesh["replans"] == ref["replans"]
