@@ -194,3 +194,29 @@ def test_the_simulator_does_not_fly_a_mission_without_its_agents(case4):
     with pytest.raises(AgentsNotReady, match="uav1, uav2 not ready") as err:
         sim.run()
     assert err.value.missing == ["uav1", "uav2"]
+
+
+def test_an_agent_whose_solves_fail_asks_its_link_to_loiter(case4):
+    """The vehicle-link contract's `loiter`: with no good plan to fall back on, the agent
+    hands the aircraft to the link's safe loiter (through MAVLink: the autopilot's own
+    circle over the guided point, tests/test_mavlink.py) and counts it."""
+    bus = MemoryBus()
+    keys = Keys("m")
+    agent = make_agent(case4, "uav2", bus)
+    calls = []
+    agent.link.fly = lambda plan, hold: calls.append(("fly", hold))
+    agent.link.loiter = lambda plan, hold: calls.append(("loiter", hold))
+    planner = agent.agent.planner
+    planner.solve = lambda x0, t0_s, tracks, wind_ne, *a, **k: planner._failed("forced", 0.0, x0, t0_s + np.arange(
+        planner.cfg.n_nodes) * planner.cfg.seg_s, wind_ne)
+    MemoryTransport(bus).declare_token(keys.alive("uav1"))
+    thread = threading.Thread(target=agent.run, kwargs={"max_wall_s": 5.0})
+    thread.start()
+    sim, _ = open_cycle_zero(case4, bus, keys)
+    deadline = time.monotonic() + 4.0
+    while not calls and time.monotonic() < deadline:
+        time.sleep(0.02)
+    sim.publish(keys.tick(), encode(TickMsg(sender="sim", seq=4, t_s=2.0, cycle=0, final=True)))
+    thread.join(timeout=5.0)
+    assert calls and calls[0] == ("loiter", (0.0, 0.0))  # over the target
+    assert agent.agent.stats.safe_loiters == 1 and agent.agent.stats.failed_solves == 1
