@@ -108,4 +108,6 @@ def test_mission_across_namespaces_survives_a_cut_link(hosts, scenario_dir, tmp_
     assert {e["observer"] for e in left} == {"sim", "uav1"}
     assert all(30.0 <= e["t_s"] <= 30.0 + 4 * 3.0 for e in left)  # within ~3 wall seconds of the cut
     assert data["stats"]["uav1"]["replans"] >= 25  # uav1 carried on to the end
-    assert data["stats"]["uav2"]["replans"] == 0  # no final status came back from the cut host
+    # no final status came back from the cut host: its last interim counts are kept, its
+    # solve times (sent only in the final status) are missing
+    assert data["stats"]["uav2"]["replans"] > 0 and data["stats"]["uav2"]["solve_times_s"] == []
