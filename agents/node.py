@@ -166,7 +166,7 @@ class AgentNode:
         msg = StatusMsg(
             sender=self.cfg.vehicle_id, seq=self._next_seq(), t_s=self.state.t_s if self.state else 0.0,
             state=state, replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
-            safe_loiters=st.safe_loiters,
+            safe_loiters=st.safe_loiters, unconverged=st.unconverged,
             dropped_messages=self.dropped, late_peer_plans=self.peers.late_plans,
             events=tuple(self.peers.events) if final else (),
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),

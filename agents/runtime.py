@@ -68,6 +68,7 @@ class PlanningAgent:
             log.warning("%s t=%.1fs %d failed solves in a row and no good plan left: safe loiter",
                         self.vehicle_id, t0_s, self.consecutive_failures)
             return loiter_plan(np.nan_to_num(x0), t0_s, res.plan.t_s - res.plan.t_s[0], wind_ne, self.cfg)
+        self.stats.unconverged += 1
         log.warning("%s t=%.1fs solve failed (%s) and no good plan covers the next %.1fs; "
                     "flying the unconverged iterate (max defect %.3g)",
                     self.vehicle_id, t0_s, res.status, self.replan_s, res.max_defect)

@@ -18,8 +18,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"  coverage {f(summary['coverage'])}   overlap {f(summary['overlap'])}   first sight "
         f"{f(summary['first_sight_s'], '.1f')} s   max range {f(summary['max_range_m'], '.0f')} m",
         f"  replans {summary['replans']}   failed solves {summary['failed_solves']}   fallbacks "
-        f"{summary.get('fallbacks', 0)}   solve ms median {f(sm['median'], '.2f')} p95 {f(sm['p95'], '.2f')}"
-        f" max {f(sm['max'], '.2f')}",
+        f"{summary.get('fallbacks', 0)} (+{summary.get('safe_loiters', 0)} loiter, "
+        f"{summary.get('unconverged', 0)} unconverged)   solve ms median {f(sm['median'], '.2f')}"
+        f" p95 {f(sm['p95'], '.2f')} max {f(sm['max'], '.2f')}",
         f"  {'vehicle':<10}{'coverage':>10}{'first s':>9}{'max m':>8}{'replans':>9}{'failed':>8}{'med ms':>8}",
     ]
     if len(summary.get("targets", {})) > 1:

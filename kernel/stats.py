@@ -13,3 +13,4 @@ class SolveStats:
     failed_solves: int = 0
     fallbacks: int = 0
     safe_loiters: int = 0
+    unconverged: int = 0  # failed solves whose (feasible enough) iterate was flown

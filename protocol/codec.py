@@ -162,7 +162,7 @@ def _events(name: str, v: Any) -> tuple[tuple[str, bool, float, float], ...]:
 
 HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 # Fields added after version 1 was first published: absent in old messages, so optional.
-OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int},
+OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int},
                                           "plan": {"sent_unix_s": _float}}
 
 

@@ -112,6 +112,7 @@ class StatusMsg:
     # membership changes this agent saw: (agent, alive, mission t_s, unix wall time)
     events: tuple[tuple[str, bool, float, float], ...] = ()
     safe_loiters: int = 0  # replans that gave up on the optimiser and flew the safe loiter
+    unconverged: int = 0  # replans that flew a failed solve's iterate (no good plan left)
 
 
 Message = PlanMsg | StateMsg | TargetMsg | TickMsg | StatusMsg

@@ -101,7 +101,8 @@ def record_to_dict(rec: RunRecord) -> dict[str, Any]:
         "target_ne": rec.target_ne.tolist(),
         "first_plans": {vid: _plan_dict(p) for vid, p in rec.first_plans.items()},
         "stats": {vid: {"solve_times_s": st.solve_times_s, "iterations": st.iterations, "replans": st.replans,
-                        "failed_solves": st.failed_solves, "fallbacks": st.fallbacks, "safe_loiters": st.safe_loiters}
+                        "failed_solves": st.failed_solves, "fallbacks": st.fallbacks, "safe_loiters": st.safe_loiters,
+                        "unconverged": st.unconverged}
                   for vid, st in rec.stats.items()},
         "wall_s": rec.wall_s,
         "limit_violations": rec.limit_violations,

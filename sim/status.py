@@ -43,9 +43,10 @@ def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dic
             log.warning("no final status from %s: its counts are from its last status at t=%.1f s, "
                         "its solve times are missing", vid, st.t_s)
             stats[vid] = SolveStats(replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
-                                    safe_loiters=st.safe_loiters)
+                                    safe_loiters=st.safe_loiters, unconverged=st.unconverged)
             continue
         stats[vid] = SolveStats(solve_times_s=[float(x) / 1e3 for x in st.solve_ms],
                                 iterations=[int(x) for x in st.iterations], replans=st.replans,
-                                failed_solves=st.failed_solves, fallbacks=st.fallbacks, safe_loiters=st.safe_loiters)
+                                failed_solves=st.failed_solves, fallbacks=st.fallbacks, safe_loiters=st.safe_loiters,
+                                unconverged=st.unconverged)
     return stats

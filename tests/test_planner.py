@@ -147,3 +147,17 @@ def test_fine_quadrature_grid_is_the_plan_peers_reconstruct():
     np.testing.assert_allclose(gx, x, atol=1e-9)
     np.testing.assert_allclose(gu, u, atol=1e-12)
     assert len(tr.midpoints) == len(tr.defects) == cfg.n_segments
+
+
+def test_an_unconverged_iterate_flown_is_counted():
+    """No good plan to fall back on, a failed solve with a nearly feasible iterate: the agent
+    flies the iterate and counts it (then a safe loiter once the iterate is no good)."""
+    agent = PlanningAgent("uav1", PlannerConfig(max_wall_s=0.001, max_iter=1), replan_s=2.0)
+    x0 = np.array([-300.0, 0.0, 20.0, 0.0])
+    agent.replan(x0, 0.0, STATIONARY, np.zeros(2))
+    res = agent.last_result
+    assert res is not None and not res.success
+    st = agent.stats
+    assert st.failed_solves == 1 and st.fallbacks == 0
+    assert st.unconverged + st.safe_loiters == 1  # which one depends on how feasible the iterate was
+    assert st.unconverged == (1 if np.isfinite(res.max_defect) and res.max_defect <= 1e-2 else 0)
