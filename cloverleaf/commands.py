@@ -96,6 +96,9 @@ def cmd_certs(args: argparse.Namespace) -> int:
     from cloverleaf.certs import make_mission_certs
 
     agents = [a for a in args.agents.split(",") if a]
+    for a in agents:  # each names a certificate file in DIR
+        if not NAME_RE.match(a):
+            raise ScenarioError(f"--agents: {a!r} must be {NAME_RULE}")
     out = make_mission_certs(args.dir, ["sim", "router", *agents], tuple(args.hosts.split(",")))
     print(f"wrote a test CA and certificates for sim, router, {', '.join(agents)} to {out}")
     return 0

@@ -263,6 +263,10 @@ def load_scenario(path: str | Path, schemes: Sequence[str] | None = None) -> Sce
         raise ScenarioError(f"{path}: no such scenario file") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason})") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except OSError as exc:  # unreadable: permissions, a broken link, an I/O error
+        raise ScenarioError(f"{path}: cannot be read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     return parse_scenario(data, str(path), schemes)

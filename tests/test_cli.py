@@ -50,6 +50,10 @@ def test_hostile_names_are_refused_before_anything_runs(tmp_path, scenario_dir):
     assert out.returncode == 2 and "UTF-8" in out.stderr and "Traceback" not in out.stderr
     out = cli("agent", "--id", "uav1", "--mission", "m/*", str(scenario_dir / "case4.toml"))
     assert out.returncode == 2 and "mission name" in out.stderr
+    out = cli("run", str(tmp_path))  # a directory
+    assert out.returncode == 2 and "is a directory" in out.stderr
+    out = cli("certs", str(tmp_path / "pki"), "--agents", "uav1,../../x")
+    assert out.returncode == 2 and "--agents" in out.stderr and not (tmp_path / "pki").exists()
 
 
 def test_prepare_builds_every_planner_of_a_scenario(scenario_dir):

@@ -1,6 +1,7 @@
 """Scenario files: the shipped cases load; bad files name the field and the problem."""
 
 import math
+import os
 import tomllib
 
 import pytest
@@ -99,3 +100,18 @@ def test_a_file_that_is_not_utf8_is_a_scenario_error(tmp_path):
     bad.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ScenarioError, match="not a UTF-8 text file"):
         load_scenario(bad)
+
+
+def test_a_directory_or_an_unreadable_file_is_a_scenario_error(tmp_path):
+    with pytest.raises(ScenarioError, match="is a directory"):
+        load_scenario(tmp_path)
+    locked = tmp_path / "locked.toml"
+    locked.write_text("duration_s = 1")
+    locked.chmod(0)
+    try:
+        if os.access(locked, os.R_OK):  # root reads anything: nothing to test here
+            pytest.skip("running as root: a mode-0 file is still readable")
+        with pytest.raises(ScenarioError, match="cannot be read"):
+            load_scenario(locked)
+    finally:
+        locked.chmod(0o644)
