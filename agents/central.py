@@ -96,7 +96,8 @@ class CentralPlanner:
         dec = ca.veccat(*[ca.veccat(Xf[v], Us[v]) for v in range(K)])
         par = ca.veccat(x0, tracks, wind)
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
-        self.solvers = SolverPair("central", nlp, first.max_iter, first.max_wall_s * K, compiled)
+        self.solvers = SolverPair("central", nlp, first.max_iter, first.max_wall_s * K, compiled,
+                                  f"the joint NLP of {K} aircraft")
         lbs, ubs = [], []
         for c in cfgs:
             (lx, ux), (lu, uu) = state_bounds(c.limits, n), control_bounds(c.limits, n + 1)

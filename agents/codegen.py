@@ -38,7 +38,7 @@ def cache_dir() -> Path:
     return path
 
 
-def compiled_solver(solver: ca.Function, opts: dict[str, Any]) -> ca.Function:
+def compiled_solver(solver: ca.Function, opts: dict[str, Any], what: str = "") -> ca.Function:
     """The same NLP solver with its functions loaded from a cached compiled library."""
     compiler = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if compiler is None:
@@ -56,12 +56,12 @@ def compiled_solver(solver: ca.Function, opts: dict[str, Any]) -> ca.Function:
         version = str(getattr(ca, "__version__", ""))
         key = hashlib.sha256(source + version.encode() + " ".join(CC_FLAGS).encode()).hexdigest()[:16]
         lib = cache_dir() / f"dcnlp_{key}.so"
-        if not lib.exists() and not _compile_once(compiler, Path(tmp, c_name), lib):
+        if not lib.exists() and not _compile_once(compiler, Path(tmp, c_name), lib, what or solver.name()):
             return solver
     return ca.nlpsol(solver.name(), "ipopt", str(lib), opts)
 
 
-def _compile_once(compiler: str, source: Path, lib: Path) -> bool:
+def _compile_once(compiler: str, source: Path, lib: Path, what: str) -> bool:
     """Compile `source` into `lib` unless another process is doing it: processes started
     together (a launch of N agents) take a lock on the cache entry, and the ones that
     wait find the library built instead of compiling it side by side on the same cores."""
@@ -72,8 +72,8 @@ def _compile_once(compiler: str, source: Path, lib: Path) -> bool:
             log.info("NLP functions %s were compiled by another process (waited %.1f s)", lib.name,
                      time.monotonic() - start)
             return True
-        log.warning("compiling the NLP functions to %s (once per problem structure and machine; "
-                    "15-60 s)", lib)
+        log.warning("compiling the NLP functions of %s to %s (once per problem structure and machine; "
+                    "15-60 s)", what, lib)
         partial = lib.with_suffix(f".{os.getpid()}.tmp")
         result = subprocess.run([compiler, *CC_FLAGS, str(source), "-o", str(partial), "-lm"],
                                 capture_output=True, text=True)

@@ -145,7 +145,9 @@ class Planner:
             rows += mid
             self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
-        self.solvers = SolverPair("dcnlp", nlp, cfg.max_iter, cfg.max_wall_s, cfg.compiled)
+        what = (f"the planner ({cfg.n_segments} segments over {cfg.horizon_s:g} s, {cfg.samples_per_segment} "
+                f"samples each, {cfg.n_targets} target(s))")
+        self.solvers = SolverPair("dcnlp", nlp, cfg.max_iter, cfg.max_wall_s, cfg.compiled, what)
         self._defect_fn = ca.Function("defects", [dec, par], [ca.veccat(*tr.defects)])
         # objective and constraints without derivatives, for derivative-free baselines
         self.objective_fn = ca.Function("f", [dec, par], [cost])

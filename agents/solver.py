@@ -47,7 +47,8 @@ class SolveOutcome:
 class SolverPair:
     """Cold and warm IPOPT solvers of one NLP `{"x", "p", "f", "g"}`."""
 
-    def __init__(self, name: str, nlp: dict[str, Any], max_iter: int, max_wall_s: float, compiled: bool) -> None:
+    def __init__(self, name: str, nlp: dict[str, Any], max_iter: int, max_wall_s: float, compiled: bool,
+                 what: str = "") -> None:
         opts = ipopt_options(max_iter, max_wall_s)
         # A warm start is close to the answer: reuse the previous multipliers too, which
         # roughly halves the iterations of a replan and keeps it near the last plan.
@@ -56,7 +57,7 @@ class SolverPair:
         cold = ca.nlpsol(name, "ipopt", nlp, cold_opts)
         warm = ca.nlpsol(name, "ipopt", nlp, warm_opts)
         if compiled:
-            cold, warm = compiled_solver(cold, cold_opts), compiled_solver(warm, warm_opts)
+            cold, warm = compiled_solver(cold, cold_opts, what), compiled_solver(warm, warm_opts, what)
         self.cold, self.warm = cold, warm
 
     def solve(self, warm: bool, **args: Any) -> SolveOutcome:
