@@ -15,9 +15,10 @@ autopilot over a MAVLink connection). A new link is one new module plus one entr
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
+from kernel.config import Fence
 from kernel.models import Limits
 from kernel.plan import Plan, VehicleState
 from kernel.scenario import Scenario
@@ -30,6 +31,7 @@ class LinkHealth:
     engaged: bool  # the vehicle flies what this agent commands (e.g. the autopilot is in GUIDED)
     note: str = ""  # what is wrong, for the status message and the log; "" when nothing is
     dropped: int = 0  # malformed or misaddressed input the link counted and dropped
+    released: bool = False  # the pilot or ground station has taken the vehicle (another flight mode)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,13 +47,23 @@ class LinkContext:
     home_lat_deg: float
     home_lon_deg: float
     address: str | None = None
+    fence: Fence = field(default_factory=Fence)
+    mission_start_unix_s: float | None = None  # the team's time base (UTC); links with their own clocks need it
+    # an autopilot link: the vehicle's system id, whether to select GUIDED at start, where
+    # the time comes from ("gps" or "host"), and a telemetry log to write
+    sysid: int = 1
+    engage: bool = False
+    time_source: str = "gps"
+    tlog: str | None = None
 
     @staticmethod
     def for_vehicle(scenario: Scenario, vehicle_id: str, keys: Keys, transport: Transport,
-                    address: str | None = None) -> LinkContext:
+                    address: str | None = None, **link: Any) -> LinkContext:
+        """The context of `vehicle_id`; `link` sets the autopilot fields (sysid, engage, ...)."""
         v = scenario.vehicle(vehicle_id)
         return LinkContext(vehicle_id=vehicle_id, keys=keys, transport=transport, alt_m=v.alt_m, limits=v.limits,
-                           home_lat_deg=scenario.home_lat_deg, home_lon_deg=scenario.home_lon_deg, address=address)
+                           home_lat_deg=scenario.home_lat_deg, home_lon_deg=scenario.home_lon_deg, address=address,
+                           fence=scenario.fence, **link)
 
 
 class VehicleLink(Protocol):

@@ -1,69 +1,64 @@
-"""The agent's MAVLink bridge: the agent's only pymavlink module.
+"""The agent's MAVLink bridge: a companion computer's link to its autopilot.
 
-Connects to an autopilot (any pymavlink connection string: udpin:, udpout:, tcp:,
-/dev/ttyUSB0,57600 …), waits for its heartbeat, asks for the streams it needs, turns
-telemetry into the planner's NED state, and flies plans the way ArduPlane accepts in
-GUIDED: hold altitude with DO_REPOSITION, stream the plan's bank with SET_ATTITUDE_TARGET
-(roll only, type_mask 0xC6) — one command for every ATTITUDE report, i.e. at the
-telemetry rate (10 Hz) — and its airspeed with DO_CHANGE_SPEED. A silent link (no
-heartbeat for 3 s) and every rejected command are reported in `health` and the log.
-It implements `agents.link.VehicleLink`: `loiter` and `release` stop the roll stream,
-so GUIDED circles the guided point (over the target) on its own.
+Connects to one autopilot (any pymavlink connection string: udpin:, udpout:, tcp:,
+/dev/ttyAMA0,921600 …) and behaves as an onboard computer does:
+
+- It speaks as an onboard computer with the vehicle's own system id (`agents.mavlink_conn`;
+  never 255, the ground station's: that would mask a GCS-loss failsafe) and listens only
+  to the configured vehicle (system and component checked; other traffic is counted).
+- It never changes the flight mode on its own: only with `engage` does it select GUIDED,
+  once, at start. It commands only while the autopilot is in GUIDED; the moment the pilot
+  or the ground station selects another mode (heartbeats are asked for at the telemetry
+  rate) it stops commanding, reports itself released, and resumes only when GUIDED is
+  selected again. DO_REPOSITION never carries the change-mode flag.
+- It refuses to command a point (or fly a plan) beyond the mission's geofence.
+- Time: every stamp is the autopilot's boot clock, mapped to UTC by SYSTEM_TIME (GPS)
+  or by the host's clock, then to mission time (`kernel.clock`); no state before that.
+  Messages stamped at different instants are paired as `agents.telemetry` says.
+- In GUIDED it holds altitude with DO_REPOSITION, streams the plan's bank with
+  SET_ATTITUDE_TARGET (roll only, type_mask 0xC6) once per ATTITUDE report, and its
+  airspeed with DO_CHANGE_SPEED. `loiter`/`release` stop the roll stream, so GUIDED
+  circles the guided point on its own. Logs name modes, commands and results.
 """
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import threading
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pymavlink import mavutil
 
+from agents.config import TIME_SOURCES, BridgeConfig
 from agents.link import LinkContext, LinkHealth
+from agents.mavlink_conn import GUIDED, LinkError, M, MavConnection, enum_name, mode_name
+from agents.telemetry import Attitude, Position, compose
+from kernel.clock import BootClock, MissionClock
 from kernel.models import BANK, V
 from kernel.plan import Plan, VehicleState
 from kernel.units import cm_s_to_m_s, global_e7_to_ned, ned_to_global_e7, roll_to_quaternion, wind_from_mavlink
 
 log = logging.getLogger(__name__)
 
-M = mavutil.mavlink
-GUIDED = 15
 ROLL_ONLY_MASK = 0xC6
 LINK_TIMEOUT_S = 3.0
 HOLD_MOVE_M = 100.0  # re-send the guided point only when the hold point moved this far
 
 
-@dataclass(frozen=True, kw_only=True)
-class BridgeConfig:
-    connection: str
-    vehicle_id: str
-    home_lat_deg: float
-    home_lon_deg: float
-    alt_m: float  # altitude above home to hold
-    telemetry_hz: float = 10.0
-    roll_lead_s: float = 0.5  # command the plan's bank this far ahead: the roll loop lags
-    speed_lead_s: float = 1.0
-    heartbeat_timeout_s: float = 30.0
-    speed_min_m_s: float = 11.176  # the plan's cubic may overshoot its node bounds a little
-    speed_max_m_s: float = 26.822
-
-
 class MavlinkBridge:
     def __init__(self, cfg: BridgeConfig) -> None:
+        if cfg.time_source not in TIME_SOURCES:
+            raise ValueError(f"time source must be one of {TIME_SOURCES}, got {cfg.time_source!r}")
         self.cfg = cfg
-        self.conn = mavutil.mavlink_connection(cfg.connection, source_system=255, source_component=191,
-                                               dialect="ardupilotmega", autoreconnect=True)
-        self.target_system = 1
-        self._lock = threading.Lock()
+        self.mav = MavConnection(cfg.connection, cfg.sysid, (cfg.sysid, cfg.autopilot_component), cfg.tlog)
+        self.clock = MissionClock(cfg.mission_start_unix_s)
+        self.boot = BootClock()
         self._plan: Plan | None = None
-        self._gpi = None
-        self._att = None
-        self._hud = None
+        self._pos: Position | None = None
+        self._att: tuple[Attitude, int] | None = None  # with its raw time_boot_ms
+        self._airspeed: float | None = None
         self._wind = (0.0, 0.0)
         self._state: VehicleState | None = None
         self._held_at: tuple[float, float] | None = None
@@ -72,50 +67,46 @@ class MavlinkBridge:
         self.mode: int | None = None
         self.link_lost = False
         self.rejected: list[str] = []
+        self.fence_refusals = 0
         self.commands_sent = 0
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
 
     # -- set-up ---------------------------------------------------------------------
-    def _send(self, fn: str, *args: object) -> None:
-        with self._lock:
-            getattr(self.conn.mav, fn)(*args)
-
     def start(self) -> None:
-        """Wait for the vehicle, request streams, enter GUIDED and hold altitude."""
-        deadline = time.monotonic() + self.cfg.heartbeat_timeout_s
-        hb = None
-        while hb is None:
-            if time.monotonic() > deadline:
-                raise TimeoutError(
-                    f"no heartbeat from {self.cfg.connection} within {self.cfg.heartbeat_timeout_s:.0f} s")
-            self._send("heartbeat_send", M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            hb = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-        self.target_system = hb.get_srcSystem()
+        """Wait for the vehicle's heartbeat, ask for the streams (and GUIDED, if engaging)."""
+        cfg = self.cfg
+        breach = cfg.fence.breach(0.0, 0.0, cfg.alt_m)
+        if breach:
+            raise LinkError(f"{cfg.vehicle_id}: the mission altitude is outside the fence: {breach}")
+        hb = self.mav.wait_heartbeat(time.monotonic() + cfg.heartbeat_timeout_s)
+        if hb is None:
+            raise TimeoutError(f"no heartbeat from system {cfg.sysid} component {cfg.autopilot_component} on "
+                               f"{cfg.connection} within {cfg.heartbeat_timeout_s:.0f} s")
         self.mode = hb.custom_mode
         self._last_heartbeat = time.monotonic()
-        log.info("%s: autopilot system %d on %s (mode %d)", self.cfg.vehicle_id, self.target_system,
-                 self.cfg.connection, hb.custom_mode)
-        interval_us = 1e6 / self.cfg.telemetry_hz
-        for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD):
+        log.info("%s: autopilot system %d on %s, in %s", cfg.vehicle_id, cfg.sysid, cfg.connection,
+                 mode_name(hb.custom_mode))
+        interval_us = 1e6 / cfg.telemetry_hz
+        for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD,
+                    M.MAVLINK_MSG_ID_HEARTBEAT):  # heartbeats at this rate: a mode change is seen at once
             self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval_us)
-        self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_WIND, 1e6)
-        self._command_long(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
-        self._reader = threading.Thread(target=self._read_loop, daemon=True, name=f"mavlink-{self.cfg.vehicle_id}")
+        for mid in (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME):
+            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6)
+        self._command_long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_SYSTEM_TIME)
+        if cfg.engage and self.mode != GUIDED:
+            log.info("%s: engaging: asking for GUIDED (was %s)", cfg.vehicle_id, mode_name(self.mode))
+            self._command_long(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
+            if self.mav.wait_heartbeat(time.monotonic() + 5.0, GUIDED, lambda m: self._on_message(m, 0.0)):
+                self.mode = GUIDED
+            else:
+                log.warning("%s: the autopilot did not enter GUIDED within 5 s", cfg.vehicle_id)
+        self._reader = threading.Thread(target=self._read_loop, daemon=True, name=f"mavlink-{cfg.vehicle_id}")
         self._reader.start()
 
     def _command_long(self, cmd: int, p1: float = 0, p2: float = 0, p3: float = 0) -> None:
         self.commands_sent += 1
-        self._send("command_long_send", self.target_system, 1, cmd, 0, p1, p2, p3, 0, 0, 0, 0)
-
-    def hold_position(self, north_m: float, east_m: float) -> None:
-        """DO_REPOSITION to a point at the configured altitude (what GUIDED loiters at
-        whenever the roll stream stops)."""
-        lat, lon = ned_to_global_e7(north_m, east_m, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
-        self.commands_sent += 1
-        self._send("command_int_send", self.target_system, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                   M.MAV_CMD_DO_REPOSITION, 0, 0, -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0, lat, lon,
-                   self.cfg.alt_m)
+        self.mav.command_long(cmd, p1, p2, p3)
 
     # -- telemetry ------------------------------------------------------------------
     def _read_loop(self) -> None:
@@ -123,9 +114,9 @@ class MavlinkBridge:
         while not self._stop.is_set():
             if time.monotonic() - last_beat >= 1.0:  # a companion computer announces itself at 1 Hz
                 last_beat = time.monotonic()
-                self._send("heartbeat_send", M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                self.mav.beat()
             try:
-                msg = self.conn.recv_match(blocking=True, timeout=0.1)
+                msg = self.mav.recv(0.1)
             except Exception as exc:  # a broken serial line or socket: keep trying
                 log.debug("%s: mavlink read failed: %s", self.cfg.vehicle_id, exc)
                 time.sleep(0.1)
@@ -136,9 +127,18 @@ class MavlinkBridge:
                     self.link_lost = True
                     log.warning("%s: MAVLink link lost (no heartbeat for %.0f s)", self.cfg.vehicle_id, LINK_TIMEOUT_S)
                 continue
-            if msg.get_srcSystem() != self.target_system:
+            if msg.get_type() == "BAD_DATA":
+                continue
+            if not self.mav.ours(msg):
+                self.mav.foreign += 1
                 continue
             self._on_message(msg, now)
+
+    def _mission_s(self, boot_ms: int) -> float | None:
+        if self.cfg.time_source == "host":
+            self.boot.host(boot_ms, time.time())
+        unix = self.boot.unix_s(boot_ms)
+        return None if unix is None else self.clock.mission_s(unix)
 
     def _on_message(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
@@ -147,50 +147,64 @@ class MavlinkBridge:
             if self.link_lost:
                 log.warning("%s: MAVLink link back", self.cfg.vehicle_id)
             self.link_lost = False
-            self.mode = msg.custom_mode
+            self._on_mode(msg.custom_mode)
+        elif kind == "SYSTEM_TIME" and self.cfg.time_source == "gps":
+            self.boot.gps(msg.time_unix_usec, msg.time_boot_ms)
         elif kind == "GLOBAL_POSITION_INT":
-            self._gpi = msg
-            self._compose()
+            t = self._mission_s(msg.time_boot_ms)
+            if t is not None:
+                north, east = global_e7_to_ned(msg.lat, msg.lon, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
+                self._pos = Position(t, north, east, cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
         elif kind == "ATTITUDE":
-            self._att = msg
-            self._compose()
-            self._command_for(msg.time_boot_ms / 1000.0, msg.time_boot_ms)
+            t = self._mission_s(msg.time_boot_ms)
+            if t is not None:
+                self._att = (Attitude(t, float(msg.roll), float(msg.yaw)), int(msg.time_boot_ms))
+                if self._pos is not None:
+                    self._state = compose(self._pos, self._att[0], self._airspeed, self._wind) or self._state
+                self._command_for(*self._att)
         elif kind == "VFR_HUD":
-            self._hud = msg
+            self._airspeed = float(msg.airspeed)
         elif kind == "WIND":
             self._wind = wind_from_mavlink(msg.direction, msg.speed)
         elif kind == "COMMAND_ACK" and msg.result != M.MAV_RESULT_ACCEPTED:
-            why = f"command {msg.command} rejected (result {msg.result})"
+            why = f"{enum_name('MAV_CMD', msg.command)} {enum_name('MAV_RESULT', msg.result)}"
             self.rejected.append(why)
             log.warning("%s: %s", self.cfg.vehicle_id, why)
         elif kind == "STATUSTEXT":
             log.warning("%s autopilot: %s", self.cfg.vehicle_id, msg.text)
 
-    def _compose(self) -> None:
-        gpi, att = self._gpi, self._att
-        if gpi is None or att is None or gpi.time_boot_ms != att.time_boot_ms:
+    def _on_mode(self, mode: int) -> None:
+        if mode == self.mode:
             return
-        north, east = global_e7_to_ned(gpi.lat, gpi.lon, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
-        wn, we = self._wind
-        if self._hud is not None:
-            airspeed = float(self._hud.airspeed)
+        before, self.mode = self.mode, mode
+        if mode == GUIDED:
+            log.warning("%s: %s selected: engaged, commanding resumes", self.cfg.vehicle_id, mode_name(mode))
         else:
-            airspeed = math.hypot(cm_s_to_m_s(gpi.vx) - wn, cm_s_to_m_s(gpi.vy) - we)
-        self._state = VehicleState(gpi.time_boot_ms / 1000.0, np.array([north, east, airspeed, att.yaw]),
-                                   float(att.roll), (wn, we))
+            self._held_at = None  # GUIDED again re-centres on the aircraft: send the hold point anew
+            log.warning("%s: %s selected (was %s): released, no commands until GUIDED", self.cfg.vehicle_id,
+                        mode_name(mode), mode_name(before))
 
     # -- the vehicle link (agents.link.VehicleLink) ---------------------------------
     def state(self) -> VehicleState | None:
         return self._state
 
+    def _commanding(self) -> bool:
+        return self.mode == GUIDED and not self.link_lost
+
     def health(self) -> LinkHealth:
-        return LinkHealth(engaged=self.mode == GUIDED and not self.link_lost, note=self.status_note())
+        return LinkHealth(engaged=self._commanding() and self._state is not None, note=self.status_note(),
+                          dropped=self.mav.foreign, released=self.mode is not None and self.mode != GUIDED)
 
     def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
+        far = self.cfg.fence.first_breach(plan.states[:, :2], self.cfg.alt_m)
+        if far:
+            self.fence_refusals += 1
+            log.error("%s: refusing a plan that leaves the geofence (%s); loitering instead", self.cfg.vehicle_id, far)
+            self.loiter(plan, hold_ne_m)
+            return
         self._plan = plan
-        att = self._att
-        if att is not None:
-            self._command_for(att.time_boot_ms / 1000.0, att.time_boot_ms)
+        if self._att is not None:
+            self._command_for(*self._att)
         self._hold_over(hold_ne_m)
 
     def loiter(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
@@ -206,24 +220,34 @@ class MavlinkBridge:
         self._plan = None
 
     def _hold_over(self, hold_ne_m: tuple[float, float] | None) -> None:
-        """Keep the autopilot's guided point over `hold_ne_m`: where it loiters whenever
-        the roll stream stops."""
-        if hold_ne_m is None:
+        """Keep the autopilot's guided point over `hold_ne_m` (inside the fence), where it
+        loiters whenever the roll stream stops."""
+        if hold_ne_m is None or not self._commanding():
             return
-        if self._held_at is None or math.dist(self._held_at, hold_ne_m) > HOLD_MOVE_M:
-            self.hold_position(*hold_ne_m)
-            self._held_at = hold_ne_m
+        if self._held_at is not None and math.dist(self._held_at, hold_ne_m) <= HOLD_MOVE_M:
+            return
+        breach = self.cfg.fence.breach(hold_ne_m[0], hold_ne_m[1], self.cfg.alt_m)
+        if breach:
+            self.fence_refusals += 1
+            log.error("%s: not repositioning: %s", self.cfg.vehicle_id, breach)
+            return
+        lat, lon = ned_to_global_e7(hold_ne_m[0], hold_ne_m[1], self.cfg.home_lat_deg, self.cfg.home_lon_deg)
+        self.commands_sent += 1
+        self.mav.send("command_int_send", self.cfg.sysid, self.cfg.autopilot_component,
+                   M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 0, lat, lon,
+                   self.cfg.alt_m)
+        self._held_at = hold_ne_m
 
     # -- commands from the plan -----------------------------------------------------
-
-    def _command_for(self, t_s: float, time_boot_ms: int) -> None:
+    def _command_for(self, att: Attitude, time_boot_ms: int) -> None:
         plan = self._plan
-        if plan is None or self.mode != GUIDED:
+        if plan is None or not self._commanding():
             return
+        t_s = att.t_s
         _x, u = plan.sample(np.array([t_s + self.cfg.roll_lead_s]))
         roll = float(u[BANK, 0])
-        self._send("set_attitude_target_send", int(time_boot_ms) & 0xFFFFFFFF, self.target_system, 1, ROLL_ONLY_MASK,
-                   list(roll_to_quaternion(roll)), 0.0, 0.0, 0.0, 0.0)
+        self.mav.send("set_attitude_target_send", int(time_boot_ms) & 0xFFFFFFFF, self.cfg.sysid,
+                   self.cfg.autopilot_component, ROLL_ONLY_MASK, list(roll_to_quaternion(roll)), 0.0, 0.0, 0.0, 0.0)
         xs, _ = plan.sample(np.array([t_s + self.cfg.speed_lead_s]))
         speed = float(np.clip(xs[V, 0], self.cfg.speed_min_m_s, self.cfg.speed_max_m_s))
         last = self._last_speed_cmd
@@ -236,7 +260,11 @@ class MavlinkBridge:
         if self.link_lost:
             parts.append("mavlink link lost")
         if self.mode is not None and self.mode != GUIDED:
-            parts.append(f"autopilot not in GUIDED (mode {self.mode})")
+            parts.append(f"released: autopilot in {mode_name(self.mode)}, not GUIDED")
+        if self.boot.offset_s is None:
+            parts.append(f"no {'SYSTEM_TIME (GPS time)' if self.cfg.time_source == 'gps' else 'time stamp'} yet")
+        if self.fence_refusals:
+            parts.append(f"{self.fence_refusals} command(s) refused at the geofence")
         if self.rejected:
             parts.append(f"{len(self.rejected)} command(s) rejected, last: {self.rejected[-1]}")
         return "; ".join(parts)
@@ -246,8 +274,7 @@ class MavlinkBridge:
         self._stop.set()
         if self._reader:
             self._reader.join(timeout=2)
-        with contextlib.suppress(Exception):
-            self.conn.close()
+        self.mav.close()
 
 
 def open_link(ctx: LinkContext) -> MavlinkBridge:
@@ -255,9 +282,14 @@ def open_link(ctx: LinkContext) -> MavlinkBridge:
     the autopilot's heartbeat and asked for its streams."""
     if not ctx.address:
         raise ValueError("the mavlink link needs a connection string (e.g. udpout:127.0.0.1:14561)")
+    if ctx.mission_start_unix_s is None:
+        raise ValueError("the mavlink link needs the mission's start time (--mission-start, or start_utc in the "
+                         "mission file): mission time is UTC less the start, the same for the whole team")
     bridge = MavlinkBridge(BridgeConfig(connection=ctx.address, vehicle_id=ctx.vehicle_id,
                                         home_lat_deg=ctx.home_lat_deg, home_lon_deg=ctx.home_lon_deg,
-                                        alt_m=ctx.alt_m, speed_min_m_s=ctx.limits.speed_min_m_s,
+                                        alt_m=ctx.alt_m, mission_start_unix_s=ctx.mission_start_unix_s,
+                                        sysid=ctx.sysid, engage=ctx.engage, time_source=ctx.time_source,
+                                        fence=ctx.fence, tlog=ctx.tlog, speed_min_m_s=ctx.limits.speed_min_m_s,
                                         speed_max_m_s=ctx.limits.speed_max_m_s))
     try:
         bridge.start()

@@ -23,14 +23,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.config import AgentConfig
 from agents.faults import PlanFaults
 from agents.link import VehicleLink
 from agents.peers import PeerBook
+from agents.pilot import PilotWatch
 from agents.runtime import PlanningAgent
+from agents.targets import TargetBook
 from agents.watch import TargetWatch
 from coordinator import Scheme, make_scheme
 from coordinator.assignment import TargetAssigner
-from kernel.config import PlannerConfig
 from kernel.eventlog import EventLog
 from kernel.plan import Plan, TargetTrack, VehicleState
 from protocol.codec import encode
@@ -40,32 +42,6 @@ from protocol.messages import Message, PlanMsg, StatusMsg, TargetMsg, TickMsg
 from protocol.transport import Transport
 
 log = logging.getLogger(__name__)
-
-CLOCKS = ("lockstep", "realtime")
-
-
-@dataclass(frozen=True, kw_only=True)
-class AgentConfig:
-    vehicle_id: str
-    mission: str
-    team: tuple[str, ...]  # every vehicle, in priority order
-    planner: PlannerConfig
-    replan_s: float = 2.0
-    scheme: str = "sequential"
-    consensus_rounds: int = 2
-    clock: str = "lockstep"
-    peer_wait_s: float = 2.0  # lockstep: longest wall wait for a peer's plan in one round
-    stale_after_s: float = 10.0  # a peer plan that started longer ago than this is ignored
-    queue_size: int = 10000
-    plan_loss: float = 0.0  # fault injection: drop this fraction of received peer plans
-    plan_delay_s: float = 0.0  # fault injection: hold every received peer plan this long
-    event_log: str | None = None
-    targets: tuple[str, ...] = ("tgt1",)  # the mission's target ids; fixes for others are ignored
-
-    @property
-    def position(self) -> int:
-        return self.team.index(self.vehicle_id)
-
 
 @dataclass
 class _Round:
@@ -88,6 +64,7 @@ class AgentNode:
         if not self.scheme.distributed:
             raise ValueError(f"the {cfg.scheme} scheme cannot run in separate agent processes")
         self.keys = Keys(cfg.mission)
+        self.log = EventLog(cfg.event_log, cfg.vehicle_id)
         self.transport = transport
         self.link = link
         self.agent = PlanningAgent(cfg.vehicle_id, cfg.planner, cfg.replan_s)
@@ -97,7 +74,8 @@ class AgentNode:
         self.stop_event = threading.Event()
         self.seq = 0
         self.state: VehicleState | None = None
-        self.tracks: dict[str, TargetMsg] = {}
+        self.targets = TargetBook(cfg.vehicle_id, cfg.targets, cfg.estimation, self.log)
+        self.pilot = PilotWatch(cfg.vehicle_id, self.log)  # has the pilot taken the vehicle?
         self.pending: _Round | None = None
         self.finished = False
         self.next_plan_t: float | None = None
@@ -105,11 +83,10 @@ class AgentNode:
         self.cycle = 0
         self._last_plan_bytes: bytes | None = None
         self._last_plan: Plan | None = None  # the plan last published: what this aircraft flies
-        self.log = EventLog(cfg.event_log, cfg.vehicle_id)
         # several targets: who watches which (coordinator.assignment), once per cycle
         self.watch = TargetWatch(cfg.vehicle_id, cfg.targets, assigner, self.log) \
             if assigner is not None and len(cfg.targets) > 1 else None
-        self.inbox.listen(transport, self.keys.plan(), self.keys.target(), self.keys.tick())
+        self.inbox.listen(transport, self.keys.plan(), self.keys.target(), self.keys.tick(), self.keys.status())
         self.inbox.watch(transport, self.keys.alive())
         transport.serve(self.keys.plan(cfg.vehicle_id), lambda: self._last_plan_bytes)
         transport.declare_token(self.keys.alive(cfg.vehicle_id))
@@ -138,11 +115,11 @@ class AgentNode:
                 self.log.write("peer_plan", peer=msg.sender, cycle=msg.cycle, round=msg.round, t_s=msg.t_s)
             return True  # our own plan coming back, or a stranger's: ignored, not an error
         if isinstance(msg, TargetMsg):
-            if msg.target not in self.cfg.targets:
-                return False
-            prev = self.tracks.get(msg.target)
-            if prev is None or msg.t_s >= prev.t_s:
-                self.tracks[msg.target] = msg
+            return self.targets.add(msg.target, msg.to_fix())
+        if isinstance(msg, StatusMsg):
+            if self.peers.set_released(msg.sender, msg.state == "released"):
+                self.log.write("peer_released" if msg.state == "released" else "peer_engaged", peer=msg.sender,
+                               t_s=msg.t_s)
             return True
         if isinstance(msg, TickMsg):
             if msg.final:
@@ -171,7 +148,7 @@ class AgentNode:
             events=tuple(self.peers.events) if final else (),
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
             iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0),
-            note=(note or self.link.health().note)[:200],
+            note=(note or "; ".join(n for n in (self.link.health().note, self.targets.note()) if n))[:200],
         )
         self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
 
@@ -186,10 +163,12 @@ class AgentNode:
     # -- planning -------------------------------------------------------------------
     def _plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None:
         assert self.state is not None
-        tracks = [self.tracks[t].to_track() for t in self.cfg.targets if t in self.tracks]
+        near = abs(self.state.t_s - t0_s) <= self.cfg.state_tolerance_s
+        state = self.state.at(t0_s) if near else self.state
+        tracks = self.targets.tracks(t0_s)
         pull = self._pull(t0_s, tracks, cycle)
         try:
-            plan = self.agent.replan(self.state.x, t0_s, tracks, np.asarray(self.state.wind_ne_m_s), peers, pull)
+            plan = self.agent.replan(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), peers, pull)
         except (ValueError, RuntimeError) as exc:  # inputs the planner cannot use: never fatal
             log.error("%s t=%.1f s: cannot plan: %s", self.cfg.vehicle_id, t0_s, exc)
             self.log.write("plan_error", t_s=t0_s, error=str(exc))
@@ -215,8 +194,10 @@ class AgentNode:
         return self.watch.pull(t0_s, tracks, cycle, flown, [self.cfg.vehicle_id, *sorted(self.peers.alive)])
 
     def _have_inputs(self, t_s: float) -> bool:
-        fixes = all(t in self.tracks for t in self.cfg.targets)
-        return self.state is not None and abs(self.state.t_s - t_s) < 1e-6 and fixes
+        """A state for the tick (stamped within the tolerance: telemetry is stamped when it
+        is sent) and an estimate of every target."""
+        near = self.state is not None and abs(self.state.t_s - t_s) <= self.cfg.state_tolerance_s
+        return near and self.targets.ready()
 
     def _lockstep_step(self) -> None:
         r = self.pending
@@ -224,7 +205,7 @@ class AgentNode:
             return
         waited = time.monotonic() - r.since
         if not self._have_inputs(r.t_s):
-            if waited > self.cfg.peer_wait_s and self.state is not None and self.tracks:
+            if waited > self.cfg.peer_wait_s and self.state is not None and self.targets.any_ready():
                 log.warning("%s cycle %d: no state for t=%.1f s after %.1f s; using t=%.1f s", self.cfg.vehicle_id,
                             r.cycle, r.t_s, waited, self.state.t_s)
             else:
@@ -249,7 +230,7 @@ class AgentNode:
             del self.own_plans[k]
 
     def _realtime_step(self) -> None:
-        if self.state is None or not all(t in self.tracks for t in self.cfg.targets):
+        if self.state is None or not self.targets.ready():
             return
         t, period = self.state.t_s, self.cfg.replan_s
         if self.next_plan_t is None:
@@ -281,18 +262,27 @@ class AgentNode:
             st = self.link.state()
             if st is not None and (self.state is None or st.t_s > self.state.t_s):
                 self.state = st
-            if self.cfg.clock == "lockstep":
+                self.targets.check(st.t_s)
+            if self.pilot.update(self.link.health(), self.state.t_s if self.state else 0.0):
+                self.publish_status(self._state_name())
+                last_status = time.monotonic()
+            if self.pilot.released:
+                self.pending = None  # a released vehicle takes no part in the rounds
+            elif self.cfg.clock == "lockstep":
                 self._lockstep_step()
             else:
                 self._realtime_step()
             if time.monotonic() - last_status > 1.0:
-                self.publish_status("planning" if self.agent.stats.replans else "ready")
+                self.publish_status(self._state_name())
                 last_status = time.monotonic()
         self.link.release()
         self.publish_status("final")
         self.log.write("final", replans=self.agent.stats.replans, failed=self.agent.stats.failed_solves,
                        dropped=self.dropped, injected_losses=self.faults.losses)
         self.log.close()
+
+    def _state_name(self) -> str:
+        return "released" if self.pilot.released else "planning" if self.agent.stats.replans else "ready"
 
     def stop(self) -> None:
         self.stop_event.set()

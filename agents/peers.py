@@ -22,6 +22,7 @@ class PeerBook:
         self.stale_after_s = stale_after_s
         self.history: dict[str, deque[PlanMsg]] = {p: deque(maxlen=16) for p in self.peers}
         self.alive: set[str] = set()  # peers whose liveliness token is up
+        self.released: set[str] = set()  # peers whose vehicle the pilot has taken: not flying plans
         self.events: list[Event] = []
         self.late_plans = 0  # plans ignored because they were stale or already over
 
@@ -40,6 +41,18 @@ class PeerBook:
         self.events.append((agent, alive, t_s, time.time()))
         return True
 
+    def set_released(self, peer: str, released: bool) -> bool:
+        """Note a peer's vehicle released by its pilot (or engaged again); True if that changed."""
+        if peer not in self.history or released == (peer in self.released):
+            return False
+        (self.released.add if released else self.released.discard)(peer)
+        log.info("%s: peer %s %s", self.vehicle_id, peer, "released by its pilot" if released else "engaged again")
+        return True
+
+    def active(self, peer: str) -> bool:
+        """In the team and flying the plans it publishes."""
+        return peer in self.alive and peer not in self.released
+
     def has_plan(self, peer: str, cycle: int, round_: int) -> bool:
         return any(m.cycle == cycle and m.round == round_ for m in self.history.get(peer, ()))
 
@@ -47,14 +60,14 @@ class PeerBook:
         """The live ones among `peers` whose plan for (cycle, round_) has not arrived."""
         if round_ is None:
             return []
-        return [p for p in peers if p in self.alive and not self.has_plan(p, cycle, round_)]
+        return [p for p in peers if self.active(p) and not self.has_plan(p, cycle, round_)]
 
     def latest_before(self, cycle: int) -> dict[str, Plan]:
         """Each live peer's newest plan from a cycle before `cycle` (what it flew last)."""
         out = {}
         for pid in self.peers:
             older = [m for m in self.history.get(pid, ()) if m.cycle < cycle]
-            if pid in self.alive and older:
+            if self.active(pid) and older:
                 out[pid] = max(older, key=lambda m: (m.cycle, m.round, m.seq)).to_plan()
         return out
 
@@ -64,8 +77,8 @@ class PeerBook:
         plan that is stale or already over is ignored: that peer contributes no coverage."""
         plans = []
         for pid in self.peers:
-            if pid not in self.alive:
-                continue  # departed (or never came): no coverage from it
+            if not self.active(pid):
+                continue  # departed, never came, or released: no coverage from it
             hist = self.history.get(pid, ())
             exact = [m for m in hist if round_ is not None and m.cycle == cycle and m.round == round_]
             older = [m for m in hist if m.cycle < cycle]

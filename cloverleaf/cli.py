@@ -20,6 +20,7 @@ from cloverleaf.commands import (
     cmd_router,
     cmd_run,
     cmd_sim,
+    cmd_target,
 )
 from coordinator import scheme_names
 from kernel.tables import ScenarioError
@@ -59,6 +60,12 @@ def _add_mesh_args(p: argparse.ArgumentParser) -> None:
                                                 "endpoints become tls/...; a router enforces per-agent access rules")
 
 
+def _add_time_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mission-start", metavar="UTC",
+                   help="the mission's start, the team's one time base: unix seconds or ISO 8601 "
+                        "(2026-12-16T20:00:00Z); default: start_utc in the mission file")
+
+
 def _add_clock_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep",
                    help="lockstep: the simulator waits for each cycle's plans (reproducible); "
@@ -72,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Distributed DCNLP path planning for camera-carrying fixed-wing UAVs.",
     )
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="fly a scenario with every agent and the simulator in one process (lockstep)")
@@ -102,6 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--link", choices=["direct", "mavlink"], default="direct",
                         help="direct: the simulator flies the plans; mavlink: every agent flies its plan through "
                              "its MAVLink bridge and its vehicle's simulated autopilot")
+    launch.add_argument("--field", action="store_true",
+                        help="field rehearsal (implies --link mavlink): autopilots stamp telemetry as ArduPlane does, "
+                             "booted 40 s apart; the target rides a MAVLink rover read by a `cloverleaf target` "
+                             "process; mission time from UTC")
     launch.add_argument("--quiet", action="store_true")
     launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     faults = launch.add_argument_group("fault injection (for testing the team's resilience)")
@@ -138,6 +150,19 @@ def build_parser() -> argparse.ArgumentParser:
     simp.add_argument("--mavlink-ports", metavar="P1,P2,...", help="UDP port per vehicle (implies --mavlink)")
     simp.add_argument("--mavlink-host", default="127.0.0.1", help="address the MAVLink ports bind to")
     simp.add_argument("--roll-tau", type=float, default=0.5, metavar="S", help="inner-loop roll time constant")
+    simp.add_argument("--stamping", choices=["lockstep", "ardupilot"], default="lockstep",
+                      help="telemetry time stamps: one per step, or each message when sent, as ArduPlane does")
+    simp.add_argument("--boot-s", metavar="S1,S2,...", help="each autopilot's uptime at mission start")
+    _add_time_arg(simp)
+    fixes = simp.add_argument_group("target fixes (the simulator as a target source)")
+    fixes.add_argument("--target-fixes", choices=["mesh", "rover", "none"], default="mesh",
+                       help="mesh: target/<id> fixes from the truth; rover: each target rides a simulated MAVLink "
+                            "rover (read it with `cloverleaf target --mavlink`); none: nobody is told")
+    fixes.add_argument("--fix-noise", type=float, default=0.0, metavar="M", help="position error (1 sigma) of fixes")
+    fixes.add_argument("--fix-rate", type=float, default=0.0, metavar="HZ",
+                       help="fixes per second (0: with every state publication; rover: 1)")
+    fixes.add_argument("--fix-dropout", type=float, default=0.0, metavar="P", help="lose each mesh fix with P")
+    fixes.add_argument("--rover-ports", metavar="P1,...", help="UDP port of each target's rover")
     simp.add_argument("--late", action="append", default=[], metavar="AGENT@S",
                       help="an agent that joins at mission time S: not waited for at the start; in lockstep the "
                            "clock waits for it at S")
@@ -159,9 +184,39 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--event-log", metavar="FILE", help="append one JSON record per event")
     agent.add_argument("--mavlink", metavar="CONNECTION",
                        help="fly through an autopilot: a pymavlink connection string (udpout:HOST:PORT, udpin:..., "
-                            "tcp:HOST:PORT, /dev/ttyUSB0,57600); the state then comes from its telemetry")
+                            "tcp:HOST:PORT, /dev/ttyAMA0,921600); the state then comes from its telemetry")
+    ap = agent.add_argument_group("autopilot link (--mavlink)")
+    ap.add_argument("--sysid", type=int, default=None, metavar="N",
+                    help="the vehicle's system id (SYSID_THISMAV; default: its place in the team, 1, 2, ...)")
+    ap.add_argument("--engage", action="store_true",
+                    help="select GUIDED once at start; without it the agent waits for the pilot to select GUIDED")
+    ap.add_argument("--time-source", choices=["gps", "host"], default="gps",
+                    help="gps: the autopilot's SYSTEM_TIME; host: this computer's clock (NTP/chrony/PTP)")
+    ap.add_argument("--tlog", metavar="FILE", help="write every MAVLink message in and out to FILE (.tlog)")
+    _add_time_arg(agent)
     _add_mesh_args(agent)
     agent.set_defaults(func=cmd_agent)
+
+    target = sub.add_parser("target", help="a target source: publish target/<id> fixes from a MAVLink tracker, "
+                                           "a track file or an image detector's detections")
+    target.add_argument("scenario")
+    target.add_argument("--target", help="the target's id (default: the scenario's first)")
+    src = target.add_mutually_exclusive_group(required=True)
+    src.add_argument("--mavlink", metavar="CONNECTION", help="a tracker or ground vehicle over MAVLink")
+    src.add_argument("--file", metavar="TRACK", help="a track file (CSV or GeoJSON of time, lat, lon) to replay")
+    src.add_argument("--detections", action="store_true",
+                     help="relay JSON detections from detection/<id> (schema: protocol/detection.py)")
+    target.add_argument("--sysid", type=int, default=10, help="--mavlink: the tracked system's id")
+    target.add_argument("--component", type=int, default=1, help="--mavlink: its component id")
+    target.add_argument("--message", choices=["GLOBAL_POSITION_INT", "FOLLOW_TARGET"], default="GLOBAL_POSITION_INT")
+    target.add_argument("--time-source", choices=["gps", "host"], default="gps")
+    target.add_argument("--tlog", metavar="FILE")
+    target.add_argument("--follow", choices=["ticks", "utc"], default="ticks",
+                        help="--file: replay against the simulator's lockstep ticks, or against UTC")
+    target.add_argument("--sigma", type=float, default=5.0, metavar="M", help="the fixes' position uncertainty")
+    _add_time_arg(target)
+    _add_mesh_args(target)
+    target.set_defaults(func=cmd_target)
 
     router = sub.add_parser("router", help="a Zenoh router hosted in Python, for agents on several hosts")
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
@@ -183,6 +238,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("cloverleaf")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -198,6 +262,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, TimeoutError) as exc:  # ports in use, unreachable autopilots, missing files
         print(f"cloverleaf: {exc}", file=sys.stderr)
         return 1
+    except ValueError as exc:  # a setting the process cannot use (e.g. no mission start for a MAVLink link)
+        print(f"cloverleaf: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

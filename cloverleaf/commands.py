@@ -112,9 +112,40 @@ def _late(text: str) -> tuple[str, float]:
         raise ScenarioError(f"--late: expected AGENT@SECONDS, got {text!r}") from None
 
 
+def _start(args: argparse.Namespace, scenario: Any, default_now: bool = False) -> float | None:
+    """The mission's start (UTC): --mission-start, else the mission file's start_utc, else
+    (for the simulator) now, whole seconds."""
+    import time
+
+    from kernel.clock import parse_utc
+
+    if getattr(args, "mission_start", None):
+        try:
+            return parse_utc(args.mission_start)
+        except ValueError as exc:
+            raise ScenarioError(f"--mission-start: {exc}") from None
+    if scenario.start_unix_s is not None:
+        return float(scenario.start_unix_s)
+    return float(int(time.time())) if default_now else None
+
+
+def _floats(text: str | None, what: str, n: int) -> tuple[float, ...]:
+    if not text:
+        return ()
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise ScenarioError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if len(vals) != n:
+        raise ScenarioError(f"{what}: {len(vals)} values for {n}")
+    return vals
+
+
 def cmd_sim(args: argparse.Namespace) -> int:
     from cloverleaf.processes import serve_sim
+    from sim.fixes import FixOptions
     from sim.fleet import FleetOptions
+    from sim.mavlink_rover import RoverOptions
     from sim.node import SimConfig
 
     scenario = load_scenario(args.scenario, scheme_names())
@@ -128,13 +159,21 @@ def cmd_sim(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--mavlink-ports: {len(ports)} ports for {len(scenario.vehicles)} vehicles")
     if args.mavlink and not ports:
         ports = tuple(14560 + i for i in range(1, len(scenario.vehicles) + 1))
+    start = _start(args, scenario, default_now=True)
+    assert start is not None
+    fleet = FleetOptions(host=args.mavlink_host, ports=ports, roll_tau_s=args.roll_tau, stamping=args.stamping,
+                         boot_s=_floats(args.boot_s, "--boot-s", len(scenario.vehicles)), start_unix_s=start)
+    rover_ports = tuple(int(x) for x in _floats(args.rover_ports, "--rover-ports", len(scenario.targets)))
+    fixes = FixOptions(source=args.target_fixes, noise_m=args.fix_noise, rate_hz=args.fix_rate,
+                       dropout=args.fix_dropout, rover_ports=rover_ports,
+                       rover=RoverOptions(host=args.mavlink_host, rate_hz=args.fix_rate or 1.0,
+                                          noise_m=args.fix_noise or 5.0, start_unix_s=start))
     cfg = SimConfig(mission=mesh.mission, clock=args.clock, speed=args.speed, scheme=scenario.planner.scheme,
                     consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=args.plan_timeout,
                     ready_timeout_s=args.ready_timeout, wait_for_agents=not args.no_agents,
-                    link="mavlink" if (args.mavlink or ports) else "direct",
-                    fleet=FleetOptions(host=args.mavlink_host, ports=ports, roll_tau_s=args.roll_tau),
+                    link="mavlink" if (args.mavlink or ports) else "direct", fleet=fleet, fixes=fixes,
                     late=tuple(_late(x) for x in args.late), event_log=args.event_log)
-    return serve_sim(scenario, mesh, cfg, args.record, args.progress)
+    return serve_sim(scenario, mesh, cfg, args.record, args.progress, start)
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
@@ -156,15 +195,41 @@ def cmd_agent(args: argparse.Namespace) -> int:
         mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
     ps = scenario.planner
 
+    sysid = args.sysid if args.sysid is not None else [v.id for v in scenario.vehicles].index(args.id) + 1
+
     def link_ctx(transport: Transport) -> LinkContext:
-        return LinkContext.for_vehicle(scenario, args.id, Keys(mesh.mission), transport, args.mavlink)
+        return LinkContext.for_vehicle(scenario, args.id, Keys(mesh.mission), transport, args.mavlink,
+                                       mission_start_unix_s=_start(args, scenario), sysid=sysid, engage=args.engage,
+                                       time_source=args.time_source, tlog=args.tlog)
 
     cfg = AgentConfig(vehicle_id=args.id, mission=mesh.mission, team=tuple(v.id for v in scenario.vehicles),
                       planner=scenario.planner_config(args.id), replan_s=ps.replan_s, scheme=ps.scheme,
                       consensus_rounds=ps.consensus_rounds, clock=args.clock, peer_wait_s=args.peer_wait,
                       stale_after_s=args.stale_after, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay,
-                      event_log=args.event_log, targets=tuple(t.id for t in scenario.targets))
+                      event_log=args.event_log, targets=tuple(t.id for t in scenario.targets),
+                      estimation=scenario.filter)
     return serve_agent(cfg, mesh, "mavlink" if args.mavlink else "mesh", link_ctx, team_assigner(scenario))
+
+
+def cmd_target(args: argparse.Namespace) -> int:
+    from agents.target_source import SourceConfig
+    from cloverleaf.processes import serve_target
+
+    scenario = load_scenario(args.scenario, scheme_names())
+    ids = [t.id for t in scenario.targets]
+    target = args.target or (ids[0] if ids else "")
+    if target not in ids:
+        raise ScenarioError(f"--target: no target {target!r} in {scenario.name} ({ids})")
+    mesh = _mesh(args, scenario.name, "client", f"source-{target}")
+    if not mesh.connect and not mesh.zenoh_config:
+        mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
+    kind = "mavlink" if args.mavlink else "file" if args.file else "detections"
+    cfg = SourceConfig(kind=kind, target=target, mission=mesh.mission, home_lat_deg=scenario.home_lat_deg,
+                       home_lon_deg=scenario.home_lon_deg, mission_start_unix_s=_start(args, scenario),
+                       connection=args.mavlink, sysid=args.sysid, component=args.component, message=args.message,
+                       time_source=args.time_source, tlog=args.tlog, file=args.file, follow=args.follow,
+                       sigma_m=args.sigma)
+    return serve_target(cfg, mesh)
 
 
 def cmd_router(args: argparse.Namespace) -> int:
@@ -184,7 +249,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
                        faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir,
-                       tls_dir=args.tls)
+                       tls_dir=args.tls, field=args.field)
     try:
         record, failures = launch(cfg)
     except LaunchError as exc:

@@ -66,6 +66,7 @@ class LaunchConfig:
     plan_delay_s: float = 0.0
     log_dir: str | None = None
     tls_dir: str | None = None
+    field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
 
 
 class LaunchError(RuntimeError):
@@ -130,9 +131,18 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
                "--record", str(record_file), "--progress", "--event-log", str(logs / "sim.jsonl")]
     for a, t in sorted(late.items()):
         sim_cmd += ["--late", f"{a}@{t:g}"]
-    udp_ports = [free_port(socket.SOCK_DGRAM) for _ in scenario.vehicles] if cfg.link == "mavlink" else []
+    mavlink = cfg.link == "mavlink" or cfg.field
+    udp_ports = [free_port(socket.SOCK_DGRAM) for _ in scenario.vehicles] if mavlink else []
     if udp_ports:
         sim_cmd += ["--mavlink-ports", ",".join(map(str, udp_ports))]
+    start = float(int(time.time()))  # the team's one time base, set once here for every process
+    common += ["--mission-start", f"{start:.0f}"]
+    sim_cmd += ["--mission-start", f"{start:.0f}"]
+    rover_port = free_port(socket.SOCK_DGRAM) if cfg.field else 0
+    if cfg.field:  # autopilots powered up 40 s apart, stamping as ArduPlane does; the target on a rover
+        boots = ",".join(f"{60 + 40 * (len(ids) - 1 - i):g}" for i in range(len(ids)))
+        sim_cmd += ["--stamping", "ardupilot", "--boot-s", boots, "--target-fixes", "rover",
+                    "--rover-ports", str(rover_port)]
     env = {**os.environ, PARENT_ENV: str(os.getpid())}
     procs: list[subprocess.Popen[Any]] = []
     names: dict[int, str] = {}
@@ -151,18 +161,23 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         names[sim.pid] = "sim"
         line = ""
         deadline = time.monotonic() + 60.0
+        announced = []  # how to reach the mission (mesh, MAVLink endpoints, rovers): logs/endpoints.txt
         while "ready" not in line:
             line = sim.stdout.readline() if sim.stdout else ""
             if not line and sim.poll() is not None:
                 raise LaunchError(f"simulator exited with code {sim.returncode} before it was ready")
             if time.monotonic() > deadline:
                 raise LaunchError("simulator did not become ready within 60 s")
+            if line.strip() and "ready" not in line:
+                announced.append(line.strip())
+                log.info("%s", line.strip())
+        (logs / "endpoints.txt").write_text("\n".join(announced) + "\n")
         agent_cmds = {}
         for i, v in enumerate(scenario.vehicles):
             cmd = [*base, "agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint,
                    "--event-log", str(logs / f"{v.id}.jsonl")]
             if udp_ports:
-                cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}"]
+                cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}", "--engage"]
             if cfg.plan_loss:
                 cmd += ["--plan-loss", str(cfg.plan_loss)]
             if cfg.plan_delay_s:
@@ -176,6 +191,13 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             names[p.pid] = vid
             by_agent[vid] = p
 
+        if cfg.field:  # the target source: reads the rover over MAVLink, publishes fixes on the mesh
+            tgt = subprocess.Popen([*base, "target", cfg.scenario, "--mavlink", f"udpout:127.0.0.1:{rover_port}",
+                                    "--sysid", "10", "--mission", mission, "--mission-start", f"{start:.0f}",
+                                    "--connect", endpoint, *(["--tls", str(cfg.tls_dir)] if cfg.tls_dir else [])],
+                                   env=env)
+            procs.append(tgt)
+            names[tgt.pid] = "target"
         for vid in ids:
             if vid not in late:
                 start_agent(vid)

@@ -21,7 +21,9 @@ from pathlib import Path
 from agents.link import LinkContext, VehicleLink
 from agents.links import open_link
 from agents.node import AgentConfig, AgentNode
+from agents.target_source import SourceConfig, TargetSource
 from coordinator.assignment import TargetAssigner
+from kernel.clock import format_utc
 from kernel.scenario import Scenario
 from protocol.transport import Transport
 from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
@@ -80,14 +82,17 @@ def on_shutdown(stop: Callable[[], None]) -> None:
         threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
-def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, progress: bool) -> int:
+def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, progress: bool,
+              mission_start_unix_s: float | None = None) -> int:
     transport = ZenohTransport(mesh.settings())
     try:
         node = SimNode(scenario, cfg, transport)
         on_shutdown(node.stop)
         for ep in mesh.listen:
             print(f"listening {ep}", flush=True)
-        for line in node.fleet.announce():
+        if mission_start_unix_s is not None:
+            print(f"mission-start {mission_start_unix_s:.3f} ({format_utc(mission_start_unix_s)})", flush=True)
+        for line in [*node.fleet.announce(), *node.fixes.announce()]:
             print(line, flush=True)
         print("ready", flush=True)
         report = (lambda t: print(f"progress {t:.1f}", flush=True)) if progress else None
@@ -125,6 +130,20 @@ def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
     finally:
         if link is not None:
             link.close()
+        transport.close()
+
+
+def serve_target(cfg: SourceConfig, mesh: MeshOptions) -> int:
+    """A target source on the mesh until SIGTERM/SIGINT (or, replaying a file against the
+    simulator's ticks, the mission's final tick)."""
+    transport = ZenohTransport(mesh.settings())
+    try:
+        source = TargetSource(cfg, transport)
+        on_shutdown(source.stop)
+        source.run()
+        log.info("%s: published %d fixes, dropped %d messages", source.sender, source.published, source.dropped)
+        return 0
+    finally:
         transport.close()
 
 

@@ -6,7 +6,9 @@ name them without reaching up into the planner.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -78,3 +80,25 @@ class PlannerConfig:
 
     def grid_offsets_s(self) -> np.ndarray:
         return np.linspace(0.0, self.horizon_s, self.n_grid)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Fence:
+    """The mission geofence: the bridge commands no point farther from home, nor an
+    altitude (above home) outside the band."""
+
+    radius_m: float = 5000.0
+    alt_min_m: float = 30.0
+    alt_max_m: float = 500.0
+
+    def breach(self, north_m: float, east_m: float, alt_m: float) -> str | None:
+        d = math.hypot(north_m, east_m)
+        if d > self.radius_m:
+            return f"{d:.0f} m from home, beyond the fence radius {self.radius_m:.0f} m"
+        if not self.alt_min_m <= alt_m <= self.alt_max_m:
+            return f"altitude {alt_m:.0f} m outside the fence band [{self.alt_min_m:.0f}, {self.alt_max_m:.0f}] m"
+        return None
+
+    def first_breach(self, ne_m: Any, alt_m: float) -> str | None:
+        """The first of the points (rows of north, east) outside the fence, described."""
+        return next((b for b in (self.breach(float(n), float(e), alt_m) for n, e in ne_m) if b), None)

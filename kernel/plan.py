@@ -7,12 +7,13 @@ sender's view of a target at any time inside the horizon.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from kernel.collocation import hermite_eval
-from kernel.models import BANK, NU, NX, PSI, Camera, Surrogate, aircraft_rhs, target_in_view_surrogate
+from kernel.models import BANK, GRAVITY_M_S2, NU, NX, PSI, Camera, Surrogate, aircraft_rhs, target_in_view_surrogate
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,19 @@ class VehicleState:
     x: np.ndarray
     bank_rad: float
     wind_ne_m_s: tuple[float, float]
+
+    def at(self, t_s: float) -> VehicleState:
+        """This state carried to `t_s` (a fraction of a second away: telemetry stamped at
+        another instant) at constant airspeed and bank, in the wind."""
+        dt = t_s - self.t_s
+        if dt == 0.0:
+            return self
+        v, psi = float(self.x[2]), float(self.x[PSI])
+        rate = GRAVITY_M_S2 * math.tan(self.bank_rad) / v
+        mid = psi + 0.5 * rate * dt  # the midpoint heading: second order in dt
+        x = np.array([self.x[0] + (v * math.cos(mid) + self.wind_ne_m_s[0]) * dt,
+                      self.x[1] + (v * math.sin(mid) + self.wind_ne_m_s[1]) * dt, v, psi + rate * dt])
+        return VehicleState(t_s, x, self.bank_rad, self.wind_ne_m_s)
 
 
 @dataclass(frozen=True)

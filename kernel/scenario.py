@@ -16,9 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from kernel.config import PlannerConfig, Weights
+from kernel.clock import MissionClock, parse_utc
+from kernel.config import Fence, PlannerConfig, Weights
 from kernel.models import Camera, Limits, Surrogate
-from kernel.tables import ScenarioError, Table, non_negative, positive, within
+from kernel.scenario_tables import camera_table, fence_table, filter_table, limits_table, surrogate_table, weights_table
+from kernel.tables import ScenarioError, Table, positive, within
+from kernel.target_filter import FilterSettings
+from kernel.track import TrackPath, load_track
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,6 +47,7 @@ class TargetSpec:
     east_m: float = 0.0
     vel_north_m_s: float = 0.0
     vel_east_m_s: float = 0.0
+    track: TrackPath | None = field(default=None, compare=False)  # a track file's path, if given
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,6 +77,9 @@ class Scenario:
     home_lat_deg: float = 40.7934
     home_lon_deg: float = -77.8600
     home_alt_m: float = 350.0
+    start_unix_s: float | None = None  # the mission's start (UTC), if the file sets it
+    fence: Fence = field(default_factory=Fence)
+    filter: FilterSettings = field(default_factory=FilterSettings)
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
@@ -106,32 +114,11 @@ class Scenario:
         return replace(self, planner=replace(self.planner, scheme=scheme))
 
 
-def _limits(t: Table) -> Limits:
-    d = Limits()
-    lim = Limits(
-        speed_min_m_s=t.num("speed_min_m_s", d.speed_min_m_s, positive),
-        speed_max_m_s=t.num("speed_max_m_s", d.speed_max_m_s, positive),
-        accel_max_m_s2=t.num("accel_max_m_s2", d.accel_max_m_s2, positive),
-        bank_max_rad=math.radians(t.num("bank_max_deg", math.degrees(d.bank_max_rad), within(1.0, 60.0))),
-    )
-    t.done()
-    if lim.speed_max_m_s <= lim.speed_min_m_s:
-        raise t.error("speed_max_m_s", f"must exceed speed_min_m_s ({lim.speed_min_m_s:g})")
-    return lim
-
-
-def _camera(t: Table) -> Camera:
-    d = Camera()
-    cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names()})
-    t.done()
-    return cam
-
-
 def _vehicle(t: Table) -> VehicleSpec:
     vid = t.name("id")
     alt = t.num("alt_m", 91.44, positive)
-    limits = _limits(t.table("limits"))
-    camera = _camera(t.table("camera"))
+    limits = limits_table(t.table("limits"))
+    camera = camera_table(t.table("camera"))
     init = t.table("initial")
     speed_ok = within(limits.speed_min_m_s, limits.speed_max_m_s)
     spec = VehicleSpec(
@@ -149,7 +136,7 @@ def _vehicle(t: Table) -> VehicleSpec:
     return spec
 
 
-def _target(t: Table) -> TargetSpec:
+def _target(t: Table, base: Path, home: tuple[float, float], clock: MissionClock | None) -> TargetSpec:
     spec = TargetSpec(
         id=t.name("id"),
         north_m=t.num("north_m", 0.0),
@@ -157,36 +144,13 @@ def _target(t: Table) -> TargetSpec:
         vel_north_m_s=t.num("vel_north_m_s", 0.0),
         vel_east_m_s=t.num("vel_east_m_s", 0.0),
     )
+    track_file = t.text("track_file", "")
     t.done()
+    if track_file:
+        track = load_track(base / track_file, home[0], home[1], clock)
+        n0, e0 = track.position(0.0)
+        spec = replace(spec, north_m=n0, east_m=e0, track=track)
     return spec
-
-
-def _weights(t: Table) -> Weights:
-    d = Weights()
-    w = Weights(
-        accel=t.num("accel", d.accel, non_negative),
-        bank=t.num("bank", d.bank, non_negative),
-        distance=t.num("distance", d.distance, non_negative),
-        distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, positive),
-        view=t.num("view", d.view, non_negative),
-        overlap=t.num("overlap", d.overlap, non_negative),
-        overlap_pair=t.num("overlap_pair", d.overlap_pair, non_negative),
-    )
-    t.done()
-    return w
-
-
-def _surrogate(t: Table) -> Surrogate:
-    d = Surrogate()
-    s = Surrogate(
-        max_sharpness=t.num("max_sharpness", d.max_sharpness, positive),
-        clip_sharpness=t.num("clip_sharpness", d.clip_sharpness, positive),
-        team_sharpness=t.num("team_sharpness", d.team_sharpness, positive),
-        depth_eps_m2=t.num("depth_eps_m2", d.depth_eps_m2, positive),
-        guide=t.num("guide", d.guide, non_negative),
-    )
-    t.done()
-    return s
 
 
 def _planner(t: Table, schemes: Sequence[str] | None) -> PlannerSettings:
@@ -201,8 +165,8 @@ def _planner(t: Table, schemes: Sequence[str] | None) -> PlannerSettings:
         max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
         midpoint_speed_limits=t.boolean("midpoint_speed_limits", d.midpoint_speed_limits),
         samples_per_segment=t.integer("samples_per_segment", d.samples_per_segment, 2, 16),
-        weights=_weights(t.table("weights")),
-        surrogate=_surrogate(t.table("surrogate")),
+        weights=weights_table(t.table("weights")),
+        surrogate=surrogate_table(t.table("surrogate")),
     )
     t.done()
     if p.replan_s >= p.horizon_s:
@@ -231,9 +195,18 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         home_alt_m=home.num("alt_m", 350.0),
     )
     home.done()
+    start_text = top.text("start_utc", "")
+    try:
+        start = parse_utc(start_text) if start_text else None
+    except ValueError as exc:
+        raise top.error("start_utc", str(exc)) from None
     planner = _planner(top.table("planner"), schemes)
     vehicles = tuple(_vehicle(v) for v in top.tables("vehicles"))
-    targets = tuple(_target(t) for t in top.tables("targets"))
+    home_ll = (home_vals["home_lat_deg"], home_vals["home_lon_deg"])
+    clock = MissionClock(start) if start is not None else None
+    targets = tuple(_target(t, Path(source).parent, home_ll, clock) for t in top.tables("targets"))
+    fence = fence_table(top.table("fence"))
+    estimation = filter_table(top.table("estimation"))
     top.done()
     for kind, items in (("vehicles", vehicles), ("targets", targets)):
         ids = [i.id for i in items]
@@ -250,6 +223,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         planner=planner,
         vehicles=vehicles,
         targets=targets,
+        start_unix_s=start,
+        fence=fence,
+        filter=estimation,
         raw=data,
         **home_vals,
     )

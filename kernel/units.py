@@ -1,27 +1,24 @@
 """Unit and frame conversions at the MAVLink edge (pure functions, no pymavlink).
 
 Inside cloverleaf everything is SI and NED about the scenario's home point; MAVLink
-speaks degE7, millimetres, cm/s, centidegrees and quaternions. The flat-earth mapping is
-accurate to centimetres over the few kilometres a mission spans.
+speaks degE7, millimetres, cm/s, centidegrees and quaternions. Positions go through the
+WGS-84 mapping of `kernel.geodesy`.
 """
 
 from __future__ import annotations
 
 import math
 
-EARTH_RADIUS_M = 6_378_137.0
+from kernel.geodesy import geodetic_to_ned, ned_to_geodetic
 
 
 def ned_to_global_e7(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float) -> tuple[int, int]:
-    lat = home_lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
-    lon = home_lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg))))
+    lat, lon = ned_to_geodetic(north_m, east_m, home_lat_deg, home_lon_deg)
     return round(lat * 1e7), round(lon * 1e7)
 
 
 def global_e7_to_ned(lat_e7: int, lon_e7: int, home_lat_deg: float, home_lon_deg: float) -> tuple[float, float]:
-    north = math.radians(lat_e7 / 1e7 - home_lat_deg) * EARTH_RADIUS_M
-    east = math.radians(lon_e7 / 1e7 - home_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg))
-    return north, east
+    return geodetic_to_ned(lat_e7 / 1e7, lon_e7 / 1e7, home_lat_deg, home_lon_deg)
 
 
 def m_to_mm(x_m: float) -> int:

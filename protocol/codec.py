@@ -163,7 +163,8 @@ def _events(name: str, v: Any) -> tuple[tuple[str, bool, float, float], ...]:
 HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 # Fields added after version 1 was first published: absent in old messages, so optional.
 OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int},
-                                          "plan": {"sent_unix_s": _float}}
+                                          "plan": {"sent_unix_s": _float},
+                                          "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
 
 
 def _semantic(name: str, values: dict[str, Any]) -> None:
@@ -180,6 +181,8 @@ def _semantic(name: str, values: dict[str, Any]) -> None:
             raise ProtocolError("plan altitude and camera parameters must be positive")
         if np.any(values["states"][:, 2] <= 0):
             raise ProtocolError("plan airspeeds must be positive")
+    if name == "target" and values.get("sigma_m", 0.0) < 0:
+        raise ProtocolError("target sigma_m must not be negative")
     if name == "state" and values["state"][2] <= 0:
         raise ProtocolError("state airspeed must be positive")
     if name == "status" and values["state"] not in AGENT_STATES:

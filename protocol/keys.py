@@ -35,6 +35,10 @@ class Keys:
     def target(self, target: str = "*") -> str:
         return f"{self.prefix}/target/{target}"
 
+    def detection(self, target: str = "*") -> str:
+        """Where an image detector publishes what it sees (JSON, `protocol.detection`)."""
+        return f"{self.prefix}/detection/{target}"
+
     def tick(self) -> str:
         return f"{self.prefix}/tick"
 

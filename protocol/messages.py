@@ -10,8 +10,9 @@ import numpy as np
 
 from kernel.models import Camera
 from kernel.plan import Plan, TargetTrack, VehicleState
+from kernel.target_filter import Fix
 
-AGENT_STATES = ("starting", "ready", "planning", "final", "stopping")
+AGENT_STATES = ("starting", "ready", "planning", "final", "stopping", "released")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,7 +69,9 @@ class StateMsg:
 
 @dataclass(frozen=True, kw_only=True)
 class TargetMsg:
-    """A target fix: position and velocity (NED) at mission time t_s."""
+    """A target fix: position and velocity (NED) at mission time t_s, with their
+    uncertainty (1 sigma; 0: exact, as the simulator's truth; a negative velocity sigma:
+    the source measures no velocity)."""
 
     sender: str
     seq: int
@@ -76,9 +79,15 @@ class TargetMsg:
     target: str
     pos_ne_m: tuple[float, float]
     vel_ne_m_s: tuple[float, float]
+    sigma_m: float = 0.0
+    vel_sigma_m_s: float = 0.0
 
     def to_track(self) -> TargetTrack:
         return TargetTrack(self.pos_ne_m, self.vel_ne_m_s, self.t_s)
+
+    def to_fix(self) -> Fix:
+        return Fix(t_s=self.t_s, pos_ne_m=self.pos_ne_m, vel_ne_m_s=self.vel_ne_m_s, sigma_m=self.sigma_m,
+                   vel_sigma_m_s=self.vel_sigma_m_s)
 
 
 @dataclass(frozen=True, kw_only=True)

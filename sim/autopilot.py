@@ -48,6 +48,7 @@ class Autopilot:
         self.guided_alt_m = alt_m
         self.forced_roll_rad = 0.0
         self.forced_roll_t_s: float | None = None
+        self.climb_rate_m_s = 0.0
 
     # -- commands (each returns None if accepted, else the reason) ------------------
     def set_mode(self, custom_mode: int, x: np.ndarray) -> str | None:
@@ -125,4 +126,5 @@ class Autopilot:
         climb = float(np.clip(self.guided_alt_m - self.alt_m, -self.loop.climb_rate_m_s * dt_s,
                               self.loop.climb_rate_m_s * dt_s))
         self.alt_m += climb
+        self.climb_rate_m_s = climb / dt_s if dt_s > 0 else 0.0
         return np.array([accel, self.bank_rad])

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -26,6 +26,9 @@ class FleetOptions:
     ports: tuple[int, ...] = ()  # one per vehicle; empty: any free port
     roll_tau_s: float = 0.5  # the simulated autopilot's roll time constant
     wait_s: float = 1.0  # lockstep: longest wall wait for a vehicle's command each step
+    stamping: str = "lockstep"  # how the simulated autopilots stamp telemetry (sim.mavlink_telemetry)
+    boot_s: tuple[float, ...] = ()  # each autopilot's uptime at mission start (empty: all 0)
+    start_unix_s: float = 0.0  # GPS time (UTC) at mission start, for SYSTEM_TIME
 
 
 class Fleet(Protocol):
@@ -49,6 +52,10 @@ class Fleet(Protocol):
 
     def counters(self) -> dict[str, dict[str, int]]:
         """Per-vehicle counters for the run record (empty: none)."""
+
+    def events(self) -> dict[str, Any]:
+        """Per-vehicle event lists for the run record: mode changes, commands received,
+        who sent heartbeats (empty: none)."""
 
     def close(self) -> None: ...
 
@@ -83,6 +90,9 @@ class DirectFleet:
         pass
 
     def counters(self) -> dict[str, dict[str, int]]:
+        return {}
+
+    def events(self) -> dict[str, Any]:
         return {}
 
     def close(self) -> None:

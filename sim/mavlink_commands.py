@@ -2,7 +2,9 @@
 
 Mixed into `sim.mavlink_endpoint.MavlinkEndpoint`, which owns the socket, the streams
 and the autopilot; every command is answered (COMMAND_ACK, MISSION_ACK), and anything it
-does not accept is DENIED or UNSUPPORTED with a STATUSTEXT saying why.
+does not accept is DENIED or UNSUPPORTED with a STATUSTEXT saying why. A parameter that
+MAVLink allows to be NaN ("unused": DO_REPOSITION's yaw, which MAVSDK always sends) is
+accepted as NaN; only the parameters a command uses must be finite.
 """
 
 from __future__ import annotations
@@ -13,16 +15,17 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from kernel.units import global_e7_to_ned, quaternion_to_roll
+from sim.autopilot import MODES
+from sim.mavlink_telemetry import DEFAULT_INTERVALS_S
 
 M = mavlink2
-DEFAULT_INTERVALS_S = {
-    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
-    M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
-    M.MAVLINK_MSG_ID_VFR_HUD: 0.25,
-    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    M.MAVLINK_MSG_ID_WIND: 1.0,
-}
+MODE_NAMES = {v: k for k, v in MODES.items()}
+LOGGED = {"SET_ATTITUDE_TARGET", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "MISSION_ITEM", "MISSION_ITEM_INT"}
+
+
+def command_name(cmd: int) -> str:
+    entry = M.enums["MAV_CMD"].get(cmd)
+    return entry.name if entry is not None else f"MAV_CMD {cmd}"
 
 
 class CommandHandling:
@@ -31,6 +34,7 @@ class CommandHandling:
     autopilot: Any
     home: Any
     counters: Any
+    events: Any
     intervals_s: dict[int, float]
     next_due_s: dict[int, float]
     last_attitude_target_ms: int | None
@@ -47,19 +51,52 @@ class CommandHandling:
     def _statustext(self, text: str, to: tuple[str, int]) -> None:
         raise NotImplementedError
 
-    def _build(self, mid: int) -> Any:
+    def _emit(self, mid: int, to: tuple[str, int] | None = None) -> bool:
         raise NotImplementedError
+
+    def mode_changed(self, by: Any) -> None:
+        raise NotImplementedError
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get(self.autopilot.mode, str(self.autopilot.mode))
 
     def _relative_alt(self, z: float, frame: int | None) -> float:
         if frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
             return float(z) - float(self.home.alt_m)
         return float(z)
 
+    def _dispatch(self, kind: str, msg: Any, addr: tuple[str, int]) -> bool:
+        """Handle a command-like message; False if `kind` is none of those."""
+        if kind not in LOGGED:
+            return False
+        name = command_name(msg.command) if kind.startswith("COMMAND") else kind
+        self.events.commands.append((round(self._t_s, 3), name, f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"))
+        mode = self.autopilot.mode
+        if kind == "COMMAND_LONG":
+            self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                                        msg.param7], None, msg, addr)
+        elif kind == "COMMAND_INT":
+            self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z],
+                          msg.frame, msg, addr)
+        elif kind == "SET_MODE":
+            why = self.autopilot.set_mode(int(msg.custom_mode), self._x)
+            self._ack(M.MAV_CMD_DO_SET_MODE, M.MAV_RESULT_DENIED if why else M.MAV_RESULT_ACCEPTED, msg, addr, why)
+        elif kind == "SET_ATTITUDE_TARGET":
+            self._attitude_target(msg)
+        else:
+            self._guided_item(msg, addr, integer=kind == "MISSION_ITEM_INT")
+        if self.autopilot.mode != mode:
+            self.mode_changed(msg)
+        return True
+
     def _command(self, cmd: int, p: list[float], frame: int | None, msg: Any, addr: tuple[str, int]) -> None:
         self.counters.commands += 1
         ap = self.autopilot
         ok, denied, unsupported = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED
-        if not all(math.isfinite(float(v)) for v in p[:4]):
+        used = {M.MAV_CMD_DO_SET_MODE: (1,), M.MAV_CMD_DO_CHANGE_SPEED: (1,), M.MAV_CMD_SET_MESSAGE_INTERVAL: (0, 1),
+                M.MAV_CMD_REQUEST_MESSAGE: (0,), M.MAV_CMD_DO_REPOSITION: (1, 4, 5)}.get(cmd, ())
+        if not all(math.isfinite(float(p[i])) for i in used):
             self._ack(cmd, denied, msg, addr, "non-finite command parameter")
             return
         if cmd == M.MAV_CMD_DO_SET_MODE:
@@ -70,8 +107,8 @@ class CommandHandling:
             self._ack(cmd, denied if why else ok, msg, addr, why)
         elif cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             mid, interval_us = int(p[0]), float(p[1])
-            if mid not in DEFAULT_INTERVALS_S:
-                self._ack(cmd, unsupported, msg, addr, f"message {mid} is not streamed by this vehicle")
+            if mid not in DEFAULT_INTERVALS_S:  # as ArduPilot: refused, without a warning
+                self._ack(cmd, unsupported, msg, addr)
                 return
             if interval_us == 0:
                 self.intervals_s[mid] = DEFAULT_INTERVALS_S[mid]
@@ -82,24 +119,29 @@ class CommandHandling:
             self.next_due_s[mid] = self._t_s
             self._ack(cmd, ok, msg, addr)
         elif cmd == M.MAV_CMD_DO_REPOSITION and frame is not None:
-            if frame not in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                             M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-                self._ack(cmd, unsupported, msg, addr, f"DO_REPOSITION frame {frame} not supported")
-                return
-            north, east = global_e7_to_ned(int(p[4]), int(p[5]), self.home.lat_deg, self.home.lon_deg)
-            if math.hypot(north, east) > 100_000:
-                self._ack(cmd, denied, msg, addr, "DO_REPOSITION point more than 100 km away")
-                return
-            alt = self._relative_alt(p[6], frame) if math.isfinite(float(p[6])) else None
-            why = ap.reposition(north, east, alt, bool(int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
-            self._ack(cmd, denied if why else ok, msg, addr, why)
+            self._reposition(p, frame, msg, addr)
         elif cmd == M.MAV_CMD_REQUEST_MESSAGE and int(p[0]) in DEFAULT_INTERVALS_S:
-            built = self._build(int(p[0]))
             self._ack(cmd, ok, msg, addr)
-            if built is not None:
-                self._send(built, addr)
+            self._emit(int(p[0]), addr)
+        elif cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(cmd, ok, msg, addr)
+            self._emit(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr)
         else:
-            self._ack(cmd, unsupported, msg, addr, f"command {cmd} not supported")
+            self._ack(cmd, unsupported, msg, addr, f"{command_name(cmd)} not supported")
+
+    def _reposition(self, p: list[float], frame: int, msg: Any, addr: tuple[str, int]) -> None:
+        cmd, denied = M.MAV_CMD_DO_REPOSITION, M.MAV_RESULT_DENIED
+        if frame not in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                         M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            self._ack(cmd, M.MAV_RESULT_UNSUPPORTED, msg, addr, f"DO_REPOSITION frame {frame} not supported")
+            return
+        north, east = global_e7_to_ned(int(p[4]), int(p[5]), self.home.lat_deg, self.home.lon_deg)
+        if math.hypot(north, east) > 100_000:
+            self._ack(cmd, denied, msg, addr, "DO_REPOSITION point more than 100 km away")
+            return
+        alt = self._relative_alt(p[6], frame) if math.isfinite(float(p[6])) else None
+        why = self.autopilot.reposition(north, east, alt, bool(int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
+        self._ack(cmd, denied if why else M.MAV_RESULT_ACCEPTED, msg, addr, why)
 
     def _attitude_target(self, msg: Any) -> None:
         # ArduPlane inverts the ignore mask; roll is taken from q when bit 0 or 7 says so.

@@ -1,31 +1,33 @@
-"""A simulated vehicle's MAVLink endpoint: the simulator's only pymavlink module.
+"""A simulated vehicle's MAVLink endpoint: its UDP socket, streams and message dispatch.
 
 Each vehicle binds its own UDP port and talks like an ArduPlane: whoever sends it a
-datagram (a ground station, the agent's bridge) gets its telemetry streams. Time in
-every message (`time_boot_ms`) is mission time. Incoming bytes are parsed robustly:
-garbage and valid-but-unexpected messages are counted and change nothing. Everything
-runs on the simulator's thread (the socket is polled), so commands never race the loop.
-What each command does is `sim.mavlink_commands`; this module owns the socket and the
-telemetry streams. Together they are the simulator's only pymavlink modules.
+datagram (a ground station, the agent's bridge, MAVSDK) gets its telemetry streams.
+Incoming bytes are parsed robustly: garbage and valid-but-unexpected messages are
+counted and change nothing. Everything runs on the simulator's thread (the socket is
+polled), so commands never race the loop. What it streams and how it stamps it is
+`sim.mavlink_telemetry`; what each command does is `sim.mavlink_commands`; parameters
+and the mission protocol are `sim.mavlink_services`. For the record it keeps every mode
+change (when, to what, at whose request), the commands it was sent (when and which) and
+who announced itself with a heartbeat (system, component, type).
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import select
 import socket
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from kernel.models import GRAVITY_M_S2, PSI, V
-from kernel.units import heading_rad_to_cdeg, m_s_to_cm_s, m_to_mm, ned_to_global_e7, wind_to_mavlink, wrap_pi
-from sim.autopilot import MODES, Autopilot
-from sim.mavlink_commands import DEFAULT_INTERVALS_S, CommandHandling
+from sim.autopilot import Autopilot
+from sim.mavlink_commands import CommandHandling
+from sim.mavlink_services import ServiceHandling
+from sim.mavlink_telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding
 
 log = logging.getLogger(__name__)
 
@@ -51,14 +53,23 @@ class Home:
 
 
 @dataclass
-class MavlinkEndpoint(CommandHandling):
+class EndpointLog:
+    modes: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, mode, "sys/comp")
+    commands: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, command, "sys/comp")
+    heartbeats: Counter[str] = field(default_factory=Counter)  # "sys/comp/TYPE" -> count
+
+
+@dataclass
+class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
     vehicle_id: str
     sysid: int
     autopilot: Autopilot
     home: Home
     host: str = "127.0.0.1"
     port: int = 0
+    stamping: Stamping = field(default_factory=Stamping)
     counters: EndpointCounters = field(default_factory=EndpointCounters)
+    events: EndpointLog = field(default_factory=EndpointLog)
 
     def __post_init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -72,10 +83,13 @@ class MavlinkEndpoint(CommandHandling):
         self.port = self.sock.getsockname()[1]
         self.mav = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
         self.mav.robust_parsing = True
+        self.rng = np.random.default_rng(self.sysid)
         self.peers: dict[tuple[str, int], float] = {}
         self.intervals_s = dict(DEFAULT_INTERVALS_S)
         self.next_due_s: dict[int, float] = {mid: 0.0 for mid in self.intervals_s}
         self.last_attitude_target_ms: int | None = None
+        self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
+        self._last_beat_wall = 0.0
         self._x = np.zeros(4)
         self._t_s = 0.0
         self._wind = np.zeros(2)
@@ -109,42 +123,27 @@ class MavlinkEndpoint(CommandHandling):
         ack = self.mav.command_ack_encode(command, result, 0, 0, src.get_srcSystem(), src.get_srcComponent())
         self._send(ack, addr)
 
-    def _build(self, mid: int) -> Any | None:
-        x, t, ap = self._x, self._t_s, self.autopilot
-        t_ms = round(t * 1000) & 0xFFFFFFFF
-        vn = x[V] * math.cos(x[PSI]) + self._wind[0]
-        ve = x[V] * math.sin(x[PSI]) + self._wind[1]
-        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            base = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_SAFETY_ARMED
-                    | M.MAV_MODE_FLAG_STABILIZE_ENABLED)
-            if ap.mode in (MODES["GUIDED"], MODES["LOITER"]):
-                base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
-            return self.mav.heartbeat_encode(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, ap.mode,
-                                             M.MAV_STATE_ACTIVE)
-        if mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon = ned_to_global_e7(x[0], x[1], self.home.lat_deg, self.home.lon_deg)
-            return self.mav.global_position_int_encode(t_ms, lat, lon, m_to_mm(self.home.alt_m + ap.alt_m),
-                                                       m_to_mm(ap.alt_m), m_s_to_cm_s(vn), m_s_to_cm_s(ve), 0,
-                                                       heading_rad_to_cdeg(x[PSI]))
+    def _emit(self, mid: int, to: tuple[str, int] | None = None) -> bool:
+        msg, stamp = self.build(mid)
+        if msg is None or not (self.peers or to):
+            return False
+        self._send(msg, to)
         if mid == M.MAVLINK_MSG_ID_ATTITUDE:
-            yaw_rate = GRAVITY_M_S2 * math.tan(ap.bank_rad) / x[V]
-            return self.mav.attitude_encode(t_ms, ap.bank_rad, 0.0, wrap_pi(x[PSI]), 0.0, 0.0, yaw_rate)
-        if mid == M.MAVLINK_MSG_ID_VFR_HUD:
-            heading_deg = round(math.degrees(x[PSI])) % 360
-            return self.mav.vfr_hud_encode(float(x[V]), math.hypot(vn, ve), heading_deg, 50,
-                                           self.home.alt_m + ap.alt_m, 0.0)
-        if mid == M.MAVLINK_MSG_ID_SYS_STATUS:
-            sensors = 0x20 | 0x8 | 0x1  # gps, diff pressure, gyro
-            return self.mav.sys_status_encode(sensors, sensors, sensors, 200, 12600, 1500, 80, 0, 0, 0, 0, 0, 0)
-        if mid == M.MAVLINK_MSG_ID_WIND:
-            direction, speed = wind_to_mavlink((float(self._wind[0]), float(self._wind[1])))
-            return self.mav.wind_encode(direction, speed, 0.0)
-        return None
+            self.last_attitude_ms = stamp
+        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            self._last_beat_wall = time.monotonic()
+        return True
 
     def beat(self) -> None:
-        """A heartbeat now, whatever the schedule (used while the mission clock stands)."""
-        if self.peers:
-            self._send(self._build(M.MAVLINK_MSG_ID_HEARTBEAT))
+        """A heartbeat, if none went out in the last wall second (while the mission clock
+        stands, streams in mission time are silent)."""
+        if self.peers and time.monotonic() - self._last_beat_wall >= 1.0:
+            self._emit(M.MAVLINK_MSG_ID_HEARTBEAT)
+
+    def mode_changed(self, by: Any) -> None:
+        """Record a mode change and announce it at once, as ArduPilot does."""
+        self.events.modes.append((round(self._t_s, 3), self.mode_name, f"{by.get_srcSystem()}/{by.get_srcComponent()}"))
+        self._emit(M.MAVLINK_MSG_ID_HEARTBEAT)
 
     def update(self, x: np.ndarray, t_s: float, wind_ne: np.ndarray) -> bool:
         """Record the truth and send every stream that is due; True if ATTITUDE went out."""
@@ -156,11 +155,9 @@ class MavlinkEndpoint(CommandHandling):
         for mid, interval in self.intervals_s.items():
             if interval <= 0 or t_s + 1e-9 < self.next_due_s.get(mid, 0.0):
                 continue
-            self.next_due_s[mid] = t_s + interval - 1e-9 if interval > 0 else math.inf
-            msg = self._build(mid)
-            if msg is not None and self.peers:
-                self._send(msg)
-                sent_attitude |= mid == M.MAVLINK_MSG_ID_ATTITUDE
+            self.next_due_s[mid] = t_s + interval - 1e-9
+            sent = self._emit(mid)
+            sent_attitude |= sent and mid == M.MAVLINK_MSG_ID_ATTITUDE
         return sent_attitude
 
     # -- receiving ------------------------------------------------------------------
@@ -196,26 +193,16 @@ class MavlinkEndpoint(CommandHandling):
         if kind == "BAD_DATA":
             self.counters.bad_data += 1
             return
+        if kind == "HEARTBEAT":
+            types = M.enums["MAV_TYPE"]
+            name = types[msg.type].name if msg.type in types else str(msg.type)
+            self.events.heartbeats[f"{msg.get_srcSystem()}/{msg.get_srcComponent()}/{name}"] += 1
+            return
         if not self._for_us(msg):
             self.counters.unexpected += 1
             return
         try:
-            if kind == "COMMAND_LONG":
-                self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
-                                            msg.param7], None, msg, addr)
-            elif kind == "COMMAND_INT":
-                self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z],
-                              msg.frame, msg, addr)
-            elif kind == "SET_MODE":
-                why = self.autopilot.set_mode(int(msg.custom_mode), self._x)
-                self._ack(M.MAV_CMD_DO_SET_MODE, M.MAV_RESULT_DENIED if why else M.MAV_RESULT_ACCEPTED, msg, addr, why)
-            elif kind == "SET_ATTITUDE_TARGET":
-                self._attitude_target(msg)
-            elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-                self._guided_item(msg, addr, integer=kind == "MISSION_ITEM_INT")
-            elif kind == "HEARTBEAT":
-                pass
-            else:
+            if not self._dispatch(kind, msg, addr) and not self.service(kind, msg, addr):
                 self.counters.unexpected += 1
         except (ValueError, TypeError, OverflowError) as exc:  # absurd field values
             self.counters.unexpected += 1

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from kernel.scenario import Scenario
 from sim.autopilot import Autopilot, InnerLoop
 from sim.fleet import FleetOptions
 from sim.mavlink_endpoint import Home, MavlinkEndpoint
+from sim.mavlink_telemetry import Stamping
 from sim.world import ControlFn, World
 
 
@@ -31,6 +33,8 @@ class MavlinkFleet:
             raise ValueError(f"{len(options.ports)} MAVLink ports for {len(scenario.vehicles)} vehicles")
         self.step_s, self.wait_s = scenario.step_s, options.wait_s
         loop = InnerLoop(roll_tau_s=options.roll_tau_s)
+        if options.boot_s and len(options.boot_s) != len(scenario.vehicles):
+            raise ValueError(f"{len(options.boot_s)} boot times for {len(scenario.vehicles)} vehicles")
         home = Home(scenario.home_lat_deg, scenario.home_lon_deg, scenario.home_alt_m)
         self.autopilots = {v.id: Autopilot(v.limits, v.initial_state(), v.alt_m, loop) for v in scenario.vehicles}
         self.endpoints: dict[str, MavlinkEndpoint] = {}
@@ -38,7 +42,10 @@ class MavlinkFleet:
             for i, v in enumerate(scenario.vehicles):
                 port = options.ports[i] if options.ports else 0
                 # system id = vehicle number, as ArduPilot's SYSID_THISMAV of each aircraft
-                self.endpoints[v.id] = MavlinkEndpoint(v.id, i + 1, self.autopilots[v.id], home, options.host, port)
+                stamping = Stamping(kind=options.stamping, boot_s=options.boot_s[i] if options.boot_s else 0.0,
+                                    start_unix_s=options.start_unix_s)
+                self.endpoints[v.id] = MavlinkEndpoint(v.id, i + 1, self.autopilots[v.id], home, options.host, port,
+                                                       stamping)
         except OSError:
             self.close()
             raise
@@ -63,20 +70,22 @@ class MavlinkFleet:
             ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
 
     def after_step(self, world: World, lockstep: bool) -> None:
-        t_ms = round(world.t_s * 1000)
         # wait only for bridges that answered the previous report: one that missed it is
-        # not waited for again until it catches up (a dead agent costs one timeout)
-        recent_ms = t_ms - round(2.5 * self.step_s * 1000)
+        # not waited for again until it catches up (a dead agent costs one timeout).
+        # Stamps are each autopilot's own boot time: compare with what it sent.
+        slack_ms = round(2.5 * self.step_s * 1000)
         waiting = []
         for vid, ep in self.endpoints.items():
+            before = ep.last_attitude_ms
             sent = ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
-            if sent and lockstep and (ep.last_attitude_target_ms or -10**9) >= recent_ms:
+            answered = (ep.last_attitude_target_ms or -10**9) >= (before or 0) - slack_ms
+            if sent and lockstep and before is not None and answered:
                 waiting.append(ep)
         deadline = time.monotonic() + self.wait_s
         while waiting and time.monotonic() < deadline:
             for ep in waiting:
                 ep.poll(0.002)
-            waiting = [ep for ep in waiting if (ep.last_attitude_target_ms or 0) < t_ms]
+            waiting = [ep for ep in waiting if (ep.last_attitude_target_ms or 0) < (ep.last_attitude_ms or 0)]
         self.service()
 
     def service(self) -> None:
@@ -89,6 +98,10 @@ class MavlinkFleet:
 
     def counters(self) -> dict[str, dict[str, int]]:
         return {vid: dict(vars(ep.counters)) for vid, ep in self.endpoints.items()}
+
+    def events(self) -> dict[str, Any]:
+        return {vid: {"modes": ep.events.modes, "commands": ep.events.commands,
+                      "heartbeats": dict(ep.events.heartbeats)} for vid, ep in self.endpoints.items()}
 
     def close(self) -> None:
         for ep in self.endpoints.values():

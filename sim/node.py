@@ -3,13 +3,12 @@
 - lockstep: at each replan instant publish states, fixes, then a tick; wait (bounded by
   `plan_timeout_s` of wall time) for every agent's plan of the scheme's final round;
   fly the replan period; repeat. Runs as fast as the solves allow and is reproducible.
-- realtime: the mission clock is the wall clock times `speed`; states go out every
-  simulator step; each plan takes effect when it arrives. Nobody waits.
+- realtime: mission clock = wall clock x `speed`; states go out every step; each plan
+  takes effect when it arrives. Nobody waits.
 
-How plans become controls is the fleet's business (`sim.fleet`: flown directly, or
-through simulated autopilots over MAVLink). A vehicle whose agent sent nothing keeps
-flying its last plan (or straight and level). At the end it sends a final tick, collects
-the agents' final status (solve times) and writes a run record for the launcher.
+Plans become controls as the fleet says (`sim.fleet`), fixes go where `sim.fixes` says.
+A vehicle whose agent sent nothing keeps flying its last plan (or straight and level).
+At the end: a final tick, the agents' final status, a run record for the launcher.
 """
 
 from __future__ import annotations
@@ -28,12 +27,13 @@ from kernel.scenario import Scenario
 from protocol.codec import encode
 from protocol.inbox import Inbox
 from protocol.keys import Keys
-from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TickMsg
 from protocol.transport import Transport
+from sim.fixes import FixOptions, TargetFixes
 from sim.fleet import FleetOptions
 from sim.fleets import make_fleet
 from sim.record import Recorder, RunRecord
-from sim.status import AgentsNotReady, collect_stats, latency_ms
+from sim.status import AgentsNotReady, collect_stats, latency_ms, observed_membership, vehicle_extras
 from sim.world import World
 
 log = logging.getLogger(__name__)
@@ -54,6 +54,7 @@ class SimConfig:
     fleet: FleetOptions = field(default_factory=FleetOptions)
     late: tuple[tuple[str, float], ...] = ()  # (agent, mission s): joins then; lockstep waits for it there
     event_log: str | None = None
+    fixes: FixOptions = field(default_factory=FixOptions)  # where target fixes go (sim.fixes)
 
 
 @dataclass
@@ -71,6 +72,8 @@ class SimNode:
         self.final_round = make_scheme(cfg.scheme, cfg.consensus_rounds).final_round
         self.world = World(scenario)
         self.fleet = make_fleet(cfg.link, scenario, cfg.fleet)
+        self.fixes = TargetFixes(scenario, cfg.fixes)
+        self.agent_states: list[tuple[float, str, str]] = []  # (mission s, agent, new state)
         self.stop_event = threading.Event()
         self.counters = SimCounters()
         self.status: dict[str, StatusMsg] = {}
@@ -121,8 +124,13 @@ class SimNode:
                     self._adopt(msg.sender, plan, msg)
             return True
         if isinstance(msg, StatusMsg) and msg.sender in self.team:
+            prev = self.status.get(msg.sender)
+            if prev is None or prev.state != msg.state:
+                self.agent_states.append((round(self.world.t_s, 3), msg.sender, msg.state))
             self.status[msg.sender] = msg
-            if msg.sender in self.alive and msg.state != "final":
+            if msg.state == "released":  # its pilot has the vehicle: not waited for
+                self.ready.discard(msg.sender)
+            elif msg.sender in self.alive and msg.state != "final":
                 self.ready.add(msg.sender)
             return True
         return False  # well formed, but not for us
@@ -136,19 +144,16 @@ class SimNode:
 
     def _drain(self, timeout: float) -> None:
         self.fleet.service()
+        self.fixes.service()
         self.inbox.drain(timeout)
 
-    # -- outbound -------------------------------------------------------------------
     def publish_world(self) -> None:
         w = self.world
         for vid, veh in w.vehicles.items():
             msg = StateMsg(sender="sim", seq=self._next_seq(), t_s=w.t_s, vehicle=vid, state=veh.x.copy(),
                            bank_rad=veh.bank_rad, wind_ne_m_s=(float(w.wind_ne[0]), float(w.wind_ne[1])))
             self.transport.publish(self.keys.state(vid), encode(msg))
-        for spec, track in zip(w.scenario.targets, w.tracks(), strict=True):
-            tmsg = TargetMsg(sender="sim", seq=self._next_seq(), t_s=track.t_s, target=spec.id,
-                             pos_ne_m=track.pos_ne_m, vel_ne_m_s=track.vel_ne_m_s)
-            self.transport.publish(self.keys.target(spec.id), encode(tmsg))
+        self.seq = self.fixes.publish(w, self.transport, self.keys, self.seq)
 
     def publish_tick(self, cycle: int, final: bool = False) -> None:
         msg = TickMsg(sender="sim", seq=self._next_seq(), t_s=self.world.t_s, cycle=cycle, final=final)
@@ -161,18 +166,17 @@ class SimNode:
         if not self.cfg.wait_for_agents:
             return
         late = {a for a, _ in self.cfg.late}
-        start = time.monotonic()
-        said = start
+        start = said = time.monotonic()
         while time.monotonic() - start < self.cfg.ready_timeout_s and not self.stop_event.is_set():
             self._drain(0.05)
-            missing = [v for v in self.team if v not in late and v not in self.ready]
+            missing = [v for v in self.team if v not in late and v not in self.ready] + self.fixes.waiting_for()
             if not missing:
                 return
             if time.monotonic() - said >= 15.0:
                 said = time.monotonic()
                 log.warning("waiting for agents %s to be ready (%.0f s; a first run on a machine compiles "
                             "their NLPs, `cloverleaf prepare` does it ahead)", ", ".join(missing), said - start)
-        missing = [v for v in self.team if v not in late and v not in self.ready]
+        missing = [v for v in self.team if v not in late and v not in self.ready] + self.fixes.waiting_for()
         if missing and not self.stop_event.is_set():
             raise AgentsNotReady(missing, self.cfg.ready_timeout_s)
 
@@ -180,6 +184,7 @@ class SimNode:
         """One simulator step under the fleet's controls, then the fleet reports it."""
         self.world.step(self.fleet.controls(self.world))
         self.fleet.after_step(self.world, lockstep)
+        self.fixes.update(self.world)
 
     def _collect_cycle(self, cycle: int) -> None:
         """Lockstep: wait for the cycle's final-round plans, then adopt them."""
@@ -263,6 +268,7 @@ class SimNode:
         rec = Recorder(self.world)
         rec.sample()
         self.fleet.start(self.world)  # the first telemetry, now that bridges listen
+        self.fixes.update(self.world)
         if self.cfg.clock == "lockstep":
             self._run_lockstep(rec, progress)
         else:
@@ -276,12 +282,9 @@ class SimNode:
                 break
         record = rec.finish(self.first_plans, collect_stats(self.team, self.status), mission_wall)
         self.fleet.close()
-        if self.fleet.counters():
-            record.extra["mavlink"] = self.fleet.counters()
-        observed = list(self.membership)
-        for vid, st in self.status.items():
-            observed += [{"observer": vid, "agent": a, "alive": al, "t_s": t, "wall_s": w} for a, al, t, w in st.events]
-        record.extra["membership_observed"] = observed
+        self.fixes.close()
+        record.extra.update(vehicle_extras(self.fleet, self.fixes, self.agent_states))
+        record.extra["membership_observed"] = observed_membership(self.membership, self.status)
         self.log.write("final", missing_plans=self.counters.missing_plans)
         self.log.close()
         record.extra.update({

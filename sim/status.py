@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -50,3 +51,22 @@ def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dic
                                 failed_solves=st.failed_solves, fallbacks=st.fallbacks, safe_loiters=st.safe_loiters,
                                 unconverged=st.unconverged)
     return stats
+
+
+def observed_membership(sim_events: list[dict[str, Any]], status: Mapping[str, StatusMsg]) -> list[dict[str, Any]]:
+    """The simulator's membership events and every agent's, as the agents reported them."""
+    observed = list(sim_events)
+    for vid, st in status.items():
+        observed += [{"observer": vid, "agent": a, "alive": al, "t_s": t, "wall_s": w} for a, al, t, w in st.events]
+    return observed
+
+
+def vehicle_extras(fleet: Any, fixes: Any, agent_states: list[tuple[float, str, str]]) -> dict[str, Any]:
+    """The run record's vehicle side: MAVLink counters and events, target fixes, and each
+    agent's state changes (ready, planning, released, ...) in mission time."""
+    out: dict[str, Any] = {"target_fixes": fixes.counters(), "agent_states": agent_states}
+    if fleet.counters():
+        out["mavlink"] = fleet.counters()
+    if fleet.events():
+        out["vehicle_events"] = fleet.events()
+    return out

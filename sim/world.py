@@ -42,13 +42,19 @@ class World:
     # -- truth ------------------------------------------------------------------------
     def target_positions(self, t_s: float | None = None) -> list[np.ndarray]:
         t = self.t_s if t_s is None else t_s
-        return [p + v * t for p, v in zip(self._targets0, self._target_vel, strict=True)]
+        return [np.array(spec.track.position(t)) if spec.track is not None else p + v * t
+                for spec, p, v in zip(self.scenario.targets, self._targets0, self._target_vel, strict=True)]
+
+    def target_velocities(self, t_s: float | None = None) -> list[np.ndarray]:
+        t = self.t_s if t_s is None else t_s
+        return [np.array(spec.track.velocity(t)) if spec.track is not None else v
+                for spec, v in zip(self.scenario.targets, self._target_vel, strict=True)]
 
     def tracks(self) -> list[TargetTrack]:
         """Perfect target fixes at the current time (the planner's view of the truth)."""
         return [
             TargetTrack((float(p[0]), float(p[1])), (float(v[0]), float(v[1])), self.t_s)
-            for p, v in zip(self.target_positions(), self._target_vel, strict=True)
+            for p, v in zip(self.target_positions(), self.target_velocities(), strict=True)
         ]
 
     def state(self, vehicle_id: str) -> np.ndarray:

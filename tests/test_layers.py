@@ -13,7 +13,8 @@ LAYERS = {"kernel": 0, "protocol": 1, "coordinator": 1, "agents": 2, "sim": 2, "
 # third-party I/O libraries and the only modules allowed to import them
 ONLY_IN = {
     "zenoh": {"protocol.zenoh_transport"},
-    "pymavlink": {"agents.mavlink_bridge", "sim.mavlink_endpoint", "sim.mavlink_commands"},
+    "pymavlink": {"agents.mavlink_conn", "sim.mavlink_endpoint", "sim.mavlink_commands", "sim.mavlink_telemetry",
+                  "sim.mavlink_services", "sim.mavlink_rover"},
     "matplotlib": {"sim.plot", "sim.report"},
 }
 MAX_LINES = 300

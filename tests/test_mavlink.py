@@ -15,21 +15,24 @@ from kernel import units as mu
 from kernel.scenario import load_scenario
 from sim.autopilot import MODES, Autopilot
 from sim.mavlink_endpoint import Home, MavlinkEndpoint
+from sim.mavlink_telemetry import Stamping
 
 M = mavutil.mavlink
 LAT0, LON0 = 40.7934, -77.86
+START_UNIX = 1_797_000_000.0  # the mission's start (UTC) in these tests
 
 
 # ---------------------------------------------------------------- endpoint over UDP
 class Vehicle:
     """One simulated vehicle endpoint serviced on a thread, flying a kinematic model."""
 
-    def __init__(self, scenario_dir):
+    def __init__(self, scenario_dir, stamping="lockstep", boot_s=0.0):
         self.scenario = load_scenario(scenario_dir / "case2.toml")
         v = self.scenario.vehicles[0]
         self.ap = Autopilot(v.limits, v.initial_state(), v.alt_m)
         home = Home(self.scenario.home_lat_deg, self.scenario.home_lon_deg, self.scenario.home_alt_m)
-        self.ep = MavlinkEndpoint(v.id, 1, self.ap, home)
+        self.ep = MavlinkEndpoint(v.id, 1, self.ap, home,
+                                  stamping=Stamping(kind=stamping, boot_s=boot_s, start_unix_s=START_UNIX))
         self.x = v.initial_state()
         self.t = 0.0
         self.paused = threading.Event()
@@ -178,11 +181,13 @@ def make_bridge(vehicle, **kw):
     from agents.mavlink_bridge import BridgeConfig, MavlinkBridge
 
     s = vehicle.scenario
+    kw = {"engage": True, **kw}
     return MavlinkBridge(BridgeConfig(connection=f"udpout:127.0.0.1:{vehicle.ep.port}", vehicle_id="uav1",
-                                      home_lat_deg=s.home_lat_deg, home_lon_deg=s.home_lon_deg, alt_m=91.44, **kw))
+                                      home_lat_deg=s.home_lat_deg, home_lon_deg=s.home_lon_deg, alt_m=91.44,
+                                      mission_start_unix_s=START_UNIX, **kw))
 
 
-def test_bridge_state_matches_truth_and_enters_guided(vehicle):
+def test_bridge_state_matches_truth_and_engages_guided_when_asked(vehicle):
     bridge = make_bridge(vehicle)
     try:
         bridge.start()
@@ -277,7 +282,7 @@ def test_garbage_sent_to_the_bridge_changes_nothing(vehicle):
         vehicle.paused.set()
         time.sleep(0.3)
         before = bridge.state()
-        _host, port = bridge.conn.port.getsockname()
+        _host, port = bridge.mav.conn.port.getsockname()
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rng = np.random.default_rng(1)
         for _ in range(2000):

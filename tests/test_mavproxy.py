@@ -13,6 +13,7 @@ from pymavlink import mavutil
 
 from cloverleaf.launch import free_port
 from kernel import units as mu
+from kernel.geodesy import ned_to_geodetic
 from kernel.scenario import load_scenario
 from sim.autopilot import MODES
 
@@ -31,8 +32,7 @@ def test_mavproxy_switches_to_guided_and_flies_to_a_point(scenario_dir, tmp_path
         while "ready" not in sim.stdout.readline():
             pass
         s = load_scenario(scenario_dir / "case2.toml")
-        lat = s.home_lat_deg + math.degrees(500.0 / mu.EARTH_RADIUS_M)  # ~1.4 km from the start
-        lon = s.home_lon_deg + math.degrees(400.0 / (mu.EARTH_RADIUS_M * math.cos(math.radians(s.home_lat_deg))))
+        lat, lon = ned_to_geodetic(500.0, 400.0, s.home_lat_deg, s.home_lon_deg)  # ~1.4 km from the start
         proc = subprocess.Popen([exe, f"--master=udpout:127.0.0.1:{port}", "--non-interactive",
                                  "--default-modules=mode", f"--cmd=mode guided; guided {lat:.7f} {lon:.7f} 100"],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,

@@ -1,0 +1,59 @@
+"""The agent process's one typed configuration (built by the CLI from the mission file
+and its flags)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from kernel.config import Fence, PlannerConfig
+from kernel.target_filter import FilterSettings
+
+CLOCKS = ("lockstep", "realtime")
+TIME_SOURCES = ("gps", "host")
+
+
+@dataclass(frozen=True, kw_only=True)
+class AgentConfig:
+    vehicle_id: str
+    mission: str
+    team: tuple[str, ...]  # every vehicle, in priority order
+    planner: PlannerConfig
+    replan_s: float = 2.0
+    scheme: str = "sequential"
+    consensus_rounds: int = 2
+    clock: str = "lockstep"
+    peer_wait_s: float = 2.0  # lockstep: longest wall wait for a peer's plan in one round
+    stale_after_s: float = 10.0  # a peer plan that started longer ago than this is ignored
+    queue_size: int = 10000
+    plan_loss: float = 0.0  # fault injection: drop this fraction of received peer plans
+    plan_delay_s: float = 0.0  # fault injection: hold every received peer plan this long
+    event_log: str | None = None
+    targets: tuple[str, ...] = ("tgt1",)  # the mission's target ids; fixes for others are ignored
+    estimation: FilterSettings = field(default_factory=FilterSettings)
+    state_tolerance_s: float = 0.25  # lockstep: a state stamped this near the tick is carried to it
+
+    @property
+    def position(self) -> int:
+        return self.team.index(self.vehicle_id)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BridgeConfig:
+    connection: str
+    vehicle_id: str
+    home_lat_deg: float
+    home_lon_deg: float
+    alt_m: float  # altitude above home to hold
+    mission_start_unix_s: float
+    sysid: int = 1  # the vehicle's system id (its SYSID_THISMAV); the bridge uses it too
+    autopilot_component: int = 1
+    engage: bool = False  # select GUIDED once at start; otherwise wait for the pilot to
+    time_source: str = "gps"  # "gps": SYSTEM_TIME; "host": this computer's (NTP-disciplined) clock
+    fence: Fence = field(default_factory=Fence)
+    tlog: str | None = None
+    telemetry_hz: float = 10.0
+    roll_lead_s: float = 0.5  # command the plan's bank this far ahead: the roll loop lags
+    speed_lead_s: float = 1.0
+    heartbeat_timeout_s: float = 30.0
+    speed_min_m_s: float = 11.176  # the plan's cubic may overshoot its node bounds a little
+    speed_max_m_s: float = 26.822

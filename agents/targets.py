@@ -1,0 +1,62 @@
+"""What an agent knows of the targets: one estimate per target id from the fixes on the
+mesh (`kernel.target_filter`), predicted to the planning instant, and the targets it has
+lost (no fix for `lost_after_s`): reported once when lost and once when found again.
+While a target is lost the planner is given the estimate held still where it was lost,
+so the team circles the last estimate (the documented behaviour) until fixes return."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+from kernel.eventlog import EventLog
+from kernel.plan import TargetTrack
+from kernel.target_filter import FilterSettings, Fix, TargetFilter
+
+log = logging.getLogger(__name__)
+
+
+class TargetBook:
+    def __init__(self, vehicle_id: str, targets: Sequence[str], settings: FilterSettings, event_log: EventLog) -> None:
+        self.vehicle_id, self.ids, self.log = vehicle_id, tuple(targets), event_log
+        self.filters = {t: TargetFilter(settings) for t in self.ids}
+        self.lost: set[str] = set()
+
+    def add(self, target: str, fix: Fix) -> bool:
+        """Apply a fix; False for a target this mission does not have."""
+        f = self.filters.get(target)
+        if f is None:
+            return False
+        f.update(fix)
+        return True
+
+    def ready(self) -> bool:
+        return all(f.ready() for f in self.filters.values())
+
+    def any_ready(self) -> bool:
+        return any(f.ready() for f in self.filters.values())
+
+    def check(self, t_s: float) -> None:
+        """Report targets lost or found again at mission time t_s."""
+        for tid, f in self.filters.items():
+            lost = f.lost(t_s)
+            if lost and tid not in self.lost:
+                self.lost.add(tid)
+                log.warning("%s t=%.1f s: target %s lost (no fix since t=%.1f s): holding over its last estimate",
+                            self.vehicle_id, t_s, tid, f.last_fix_s)
+                self.log.write("target_lost", target=tid, t_s=t_s, last_fix_s=f.last_fix_s)
+            elif not lost and tid in self.lost:
+                self.lost.discard(tid)
+                log.info("%s t=%.1f s: target %s found again", self.vehicle_id, t_s, tid)
+                self.log.write("target_found", target=tid, t_s=t_s)
+
+    def tracks(self, t_s: float) -> list[TargetTrack]:
+        """Every target's estimate for planning at t_s, in the mission's order."""
+        return [self.filters[t].track(t_s) for t in self.ids if self.filters[t].ready()]
+
+    def note(self) -> str:
+        return f"target(s) lost: {', '.join(sorted(self.lost))}" if self.lost else ""
+
+    @property
+    def late_fixes(self) -> int:
+        return sum(f.late for f in self.filters.values())

@@ -1,0 +1,26 @@
+"""WGS-84 geodetic <-> local NED about the scenario's home, by pymap3d (pure functions).
+
+Everywhere latitude and longitude meet the planner's north/east metres (MAVLink
+positions, target sources, track files) goes through here: a sphere is 2.4 m off at
+1 km and 10 m at 5 km against the ellipsoid at the shipped home; pymap3d is exact.
+Heights are ignored for the horizontal mapping (the points lie on the home's tangent
+plane); the change that makes is below a millimetre over a mission's few kilometres.
+"""
+
+from __future__ import annotations
+
+import pymap3d
+
+
+def ned_to_geodetic(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float,
+                    home_alt_m: float = 0.0) -> tuple[float, float]:
+    """(lat, lon) in degrees of a point `north_m`, `east_m` from home."""
+    lat, lon, _h = pymap3d.ned2geodetic(north_m, east_m, 0.0, home_lat_deg, home_lon_deg, home_alt_m)
+    return float(lat), float(lon)
+
+
+def geodetic_to_ned(lat_deg: float, lon_deg: float, home_lat_deg: float, home_lon_deg: float,
+                    home_alt_m: float = 0.0) -> tuple[float, float]:
+    """(north, east) in metres of (lat, lon) from home."""
+    n, e, _d = pymap3d.geodetic2ned(lat_deg, lon_deg, home_alt_m, home_lat_deg, home_lon_deg, home_alt_m)
+    return float(n), float(e)

@@ -1,0 +1,79 @@
+"""Parsers of the scenario file's leaf tables: each returns its typed value or raises
+`ScenarioError` naming the field (see `kernel.scenario`)."""
+
+from __future__ import annotations
+
+import math
+
+from kernel.config import Fence, Weights
+from kernel.models import Camera, Limits, Surrogate
+from kernel.tables import Table, non_negative, positive, within
+from kernel.target_filter import FilterSettings
+
+
+def limits_table(t: Table) -> Limits:
+    d = Limits()
+    lim = Limits(
+        speed_min_m_s=t.num("speed_min_m_s", d.speed_min_m_s, positive),
+        speed_max_m_s=t.num("speed_max_m_s", d.speed_max_m_s, positive),
+        accel_max_m_s2=t.num("accel_max_m_s2", d.accel_max_m_s2, positive),
+        bank_max_rad=math.radians(t.num("bank_max_deg", math.degrees(d.bank_max_rad), within(1.0, 60.0))),
+    )
+    t.done()
+    if lim.speed_max_m_s <= lim.speed_min_m_s:
+        raise t.error("speed_max_m_s", f"must exceed speed_min_m_s ({lim.speed_min_m_s:g})")
+    return lim
+
+
+def camera_table(t: Table) -> Camera:
+    d = Camera()
+    cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names()})
+    t.done()
+    return cam
+
+
+def weights_table(t: Table) -> Weights:
+    d = Weights()
+    w = Weights(
+        accel=t.num("accel", d.accel, non_negative),
+        bank=t.num("bank", d.bank, non_negative),
+        distance=t.num("distance", d.distance, non_negative),
+        distance_scale_m=t.num("distance_scale_m", d.distance_scale_m, positive),
+        view=t.num("view", d.view, non_negative),
+        overlap=t.num("overlap", d.overlap, non_negative),
+        overlap_pair=t.num("overlap_pair", d.overlap_pair, non_negative),
+    )
+    t.done()
+    return w
+
+
+def surrogate_table(t: Table) -> Surrogate:
+    d = Surrogate()
+    s = Surrogate(
+        max_sharpness=t.num("max_sharpness", d.max_sharpness, positive),
+        clip_sharpness=t.num("clip_sharpness", d.clip_sharpness, positive),
+        team_sharpness=t.num("team_sharpness", d.team_sharpness, positive),
+        depth_eps_m2=t.num("depth_eps_m2", d.depth_eps_m2, positive),
+        guide=t.num("guide", d.guide, non_negative),
+    )
+    t.done()
+    return s
+
+
+def fence_table(t: Table) -> Fence:
+    d = Fence()
+    f = Fence(radius_m=t.num("radius_m", d.radius_m, positive), alt_min_m=t.num("alt_min_m", d.alt_min_m),
+              alt_max_m=t.num("alt_max_m", d.alt_max_m, positive))
+    t.done()
+    if f.alt_max_m <= f.alt_min_m:
+        raise t.error("alt_max_m", f"must exceed alt_min_m ({f.alt_min_m:g})")
+    return f
+
+
+def filter_table(t: Table) -> FilterSettings:
+    d = FilterSettings()
+    f = FilterSettings(accel_sigma_m_s2=t.num("accel_sigma_m_s2", d.accel_sigma_m_s2, positive),
+                       initial_speed_sigma_m_s=t.num("initial_speed_sigma_m_s", d.initial_speed_sigma_m_s, positive),
+                       lost_after_s=t.num("lost_after_s", d.lost_after_s, positive))
+    t.done()
+    return f

@@ -1,0 +1,114 @@
+"""Target estimation: a constant-velocity Kalman filter over noisy, late, irregular fixes.
+
+The paper's target model is constant velocity; the filter estimates (north, east,
+v_north, v_east) from position fixes (and velocity, when a source measures it) with
+white-acceleration process noise, and predicts the track the planner uses. A fix with
+zero uncertainty is the truth (the simulator's perfect fixes): the estimate becomes it
+exactly, so runs fed perfect fixes plan on exactly what they were told. A fix older
+than the estimate is late: counted and not applied (the estimate has moved past it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kernel.plan import TargetTrack
+
+UNKNOWN_VELOCITY = -1.0  # a fix's velocity sigma when the source measures no velocity
+
+
+@dataclass(frozen=True, kw_only=True)
+class Fix:
+    t_s: float
+    pos_ne_m: tuple[float, float]
+    vel_ne_m_s: tuple[float, float] = (0.0, 0.0)
+    sigma_m: float = 0.0
+    vel_sigma_m_s: float = 0.0  # UNKNOWN_VELOCITY: not measured
+
+
+@dataclass(frozen=True, kw_only=True)
+class FilterSettings:
+    accel_sigma_m_s2: float = 0.5  # how hard the target manoeuvres (white acceleration)
+    initial_speed_sigma_m_s: float = 10.0  # before any velocity is known
+    lost_after_s: float = 10.0  # no fix for longer than this: the target is lost
+
+
+class TargetFilter:
+    def __init__(self, settings: FilterSettings | None = None) -> None:
+        self.settings = settings or FilterSettings()
+        self.x: np.ndarray | None = None  # (n, e, vn, ve)
+        self.P = np.zeros((4, 4))
+        self.t_s = 0.0
+        self.last_fix_s: float | None = None
+        self.fixes = 0
+        self.late = 0
+
+    def _predict(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        assert self.x is not None
+        dt = t_s - self.t_s
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        q = self.settings.accel_sigma_m_s2 ** 2
+        g = np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]]) * q
+        Q = np.zeros((4, 4))
+        Q[np.ix_([0, 2], [0, 2])] = g
+        Q[np.ix_([1, 3], [1, 3])] = g
+        return F @ self.x, F @ self.P @ F.T + Q
+
+    def update(self, fix: Fix) -> bool:
+        """Apply a fix; False if it was late (older than the estimate) and not applied."""
+        if self.x is not None and fix.t_s < self.t_s:
+            self.late += 1
+            return False
+        pos, vel = np.asarray(fix.pos_ne_m, float), np.asarray(fix.vel_ne_m_s, float)
+        has_vel = fix.vel_sigma_m_s >= 0.0
+        if fix.sigma_m <= 0.0 and (fix.vel_sigma_m_s == 0.0 or (not has_vel and self.x is None)):
+            self.x = np.concatenate([pos, vel if has_vel else np.zeros(2)])  # the truth
+            self.P = np.zeros((4, 4))
+        elif self.x is None:
+            v_var = fix.vel_sigma_m_s ** 2 if has_vel else self.settings.initial_speed_sigma_m_s ** 2
+            self.x = np.concatenate([pos, vel if has_vel else np.zeros(2)])
+            self.P = np.diag([fix.sigma_m ** 2] * 2 + [v_var] * 2)
+        else:
+            x, P = self._predict(fix.t_s)
+            rows = [0, 1, 2, 3] if has_vel else [0, 1]
+            H = np.eye(4)[rows]
+            z = np.concatenate([pos, vel])[rows]
+            R = np.diag(([max(fix.sigma_m, 1e-3) ** 2] * 2 + [max(fix.vel_sigma_m_s, 1e-3) ** 2] * 2)[:len(rows)])
+            S = H @ P @ H.T + R
+            K = P @ H.T @ np.linalg.inv(S)
+            self.x = x + K @ (z - H @ x)
+            self.P = (np.eye(4) - K @ H) @ P
+        self.t_s = fix.t_s
+        self.last_fix_s = fix.t_s
+        self.fixes += 1
+        return True
+
+    def ready(self) -> bool:
+        return self.x is not None
+
+    def lost(self, t_s: float) -> bool:
+        return self.last_fix_s is not None and t_s - self.last_fix_s > self.settings.lost_after_s
+
+    def track(self, t_s: float | None = None) -> TargetTrack:
+        """The estimate as the planner's constant-velocity track. Once the target is lost
+        (no fix for `lost_after_s`) the track holds still where the estimate was when it
+        was lost: the team circles the last estimate instead of chasing a guess."""
+        if self.x is None:
+            raise ValueError("no fix yet")
+        lost_at = None if self.last_fix_s is None else self.last_fix_s + self.settings.lost_after_s
+        if t_s is not None and lost_at is not None and t_s > lost_at:
+            x = self.x[:2] + self.x[2:] * (lost_at - self.t_s)
+            return TargetTrack((float(x[0]), float(x[1])), (0.0, 0.0), t_s)
+        if t_s is None or t_s <= self.t_s or not self.P.any():  # a perfect fix is already a CV track
+            x = self.x
+            at = self.t_s
+        else:
+            x, _ = self._predict(t_s)
+            at = t_s
+        return TargetTrack((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), at)
+
+    def position_sigma_m(self) -> float:
+        return float(np.sqrt(max(self.P[0, 0], self.P[1, 1])))
