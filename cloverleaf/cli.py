@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="field rehearsal (implies --link mavlink): autopilots stamp telemetry as ArduPlane does, "
                              "booted 40 s apart; the target rides a MAVLink rover read by a `cloverleaf target` "
                              "process; mission time from UTC")
+    launch.add_argument("--target-file", metavar="TRACK",
+                        help="target fixes from a track file (CSV or GeoJSON), replayed by a `cloverleaf target "
+                             "--file` process; the simulator publishes none")
     launch.add_argument("--quiet", action="store_true")
     launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     faults = launch.add_argument_group("fault injection (for testing the team's resilience)")

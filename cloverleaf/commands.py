@@ -249,7 +249,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
                        faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir,
-                       tls_dir=args.tls, field=args.field)
+                       tls_dir=args.tls, field=args.field,
+                       target_file=args.target_file)
     try:
         record, failures = launch(cfg)
     except LaunchError as exc:
@@ -259,6 +260,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     extra = dict(record.extra)
     summary["membership"] = membership_summary(extra.pop("membership_observed", []), record.extra.get("faults", []),
                                                record.scenario.duration_s)
+    events = extra.pop("vehicle_events", {})  # commands stay in the record; modes and heartbeats go here
+    extra["vehicle_modes"] = {v: {"modes": e["modes"], "heartbeats": e["heartbeats"]} for v, e in events.items()}
     summary["mesh"] = {**extra, "failures": failures}
     _write_outputs(args, record, summary)
     for who, why in failures.items():

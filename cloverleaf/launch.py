@@ -67,6 +67,7 @@ class LaunchConfig:
     log_dir: str | None = None
     tls_dir: str | None = None
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
+    target_file: str | None = None  # fixes from `cloverleaf target --file` instead of the simulator
 
 
 class LaunchError(RuntimeError):
@@ -143,6 +144,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         boots = ",".join(f"{60 + 40 * (len(ids) - 1 - i):g}" for i in range(len(ids)))
         sim_cmd += ["--stamping", "ardupilot", "--boot-s", boots, "--target-fixes", "rover",
                     "--rover-ports", str(rover_port)]
+    elif cfg.target_file:
+        sim_cmd += ["--target-fixes", "none"]
     env = {**os.environ, PARENT_ENV: str(os.getpid())}
     procs: list[subprocess.Popen[Any]] = []
     names: dict[int, str] = {}
@@ -191,11 +194,12 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             names[p.pid] = vid
             by_agent[vid] = p
 
-        if cfg.field:  # the target source: reads the rover over MAVLink, publishes fixes on the mesh
-            tgt = subprocess.Popen([*base, "target", cfg.scenario, "--mavlink", f"udpout:127.0.0.1:{rover_port}",
-                                    "--sysid", "10", "--mission", mission, "--mission-start", f"{start:.0f}",
-                                    "--connect", endpoint, *(["--tls", str(cfg.tls_dir)] if cfg.tls_dir else [])],
-                                   env=env)
+        if cfg.field or cfg.target_file:  # the target source: the rover over MAVLink, or a track file
+            source = (["--mavlink", f"udpout:127.0.0.1:{rover_port}", "--sysid", "10"] if cfg.field else
+                      ["--file", cfg.target_file, "--follow", "ticks" if cfg.clock == "lockstep" else "utc"])
+            tgt = subprocess.Popen([*base, "target", cfg.scenario, *source, "--mission", mission, "--mission-start",
+                                    f"{start:.0f}", "--connect", endpoint,
+                                    *(["--tls", str(cfg.tls_dir)] if cfg.tls_dir else [])], env=env)
             procs.append(tgt)
             names[tgt.pid] = "target"
         for vid in ids:

@@ -42,7 +42,29 @@ def format_summary(summary: dict[str, Any]) -> str:
         if len(w.get("targets", {})) > 1:
             lines += [f"    {tid}: coverage {tw['coverage']:.3f} overlap {tw['overlap']:.3f}"
                       for tid, tw in w["targets"].items()]
+    lines += _vehicle_lines(summary.get("mesh", {}))
     return "\n".join(lines)
+
+
+def _vehicle_lines(mesh: dict[str, Any]) -> list[str]:
+    """Flight-mode changes (who asked) and agents released or engaged again, if any."""
+    out = []
+    for vid, ev in mesh.get("vehicle_modes", {}).items():
+        modes = ev.get("modes", [])
+        if len(modes) > 1:
+            out.append(f"  {vid} modes: " + ", ".join(f"{m} at {t:.1f} s (by {who})" for t, m, who in modes))
+    states = [(t, a, st) for t, a, st in mesh.get("agent_states", []) if st in ("released", "planning")]
+    released = {a for _, a, st in states if st == "released"}
+    for a in sorted(released):
+        seq, seen = [], False
+        for t, b, st in states:
+            if b == a and st == "released":
+                seen = True
+                seq.append(f"released at {t:.1f} s")
+            elif b == a and seen:
+                seq.append(f"engaged again at {t:.1f} s")
+        out.append(f"  {a}: " + ", ".join(seq))
+    return out
 
 
 def membership_summary(observed: list[dict[str, Any]], faults: list[dict[str, Any]],

@@ -3,19 +3,22 @@
 Everywhere latitude and longitude meet the planner's north/east metres (MAVLink
 positions, target sources, track files) goes through here: a sphere is 2.4 m off at
 1 km and 10 m at 5 km against the ellipsoid at the shipped home; pymap3d is exact.
-Heights are ignored for the horizontal mapping (the points lie on the home's tangent
-plane); the change that makes is below a millimetre over a mission's few kilometres.
+Points are taken at the home's height (on the ellipsoid surface, not the tangent
+plane, which is 2 m above it 5 km out), so the two directions are exact inverses.
 """
 
 from __future__ import annotations
 
 import pymap3d
 
+EARTH_RADIUS_M = 6_378_137.0
+
 
 def ned_to_geodetic(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float,
                     home_alt_m: float = 0.0) -> tuple[float, float]:
     """(lat, lon) in degrees of a point `north_m`, `east_m` from home."""
-    lat, lon, _h = pymap3d.ned2geodetic(north_m, east_m, 0.0, home_lat_deg, home_lon_deg, home_alt_m)
+    down = (north_m ** 2 + east_m ** 2) / (2.0 * EARTH_RADIUS_M)  # the surface drops below the tangent plane
+    lat, lon, _h = pymap3d.ned2geodetic(north_m, east_m, down, home_lat_deg, home_lon_deg, home_alt_m)
     return float(lat), float(lon)
 
 

@@ -74,6 +74,7 @@ def filter_table(t: Table) -> FilterSettings:
     d = FilterSettings()
     f = FilterSettings(accel_sigma_m_s2=t.num("accel_sigma_m_s2", d.accel_sigma_m_s2, positive),
                        initial_speed_sigma_m_s=t.num("initial_speed_sigma_m_s", d.initial_speed_sigma_m_s, positive),
-                       lost_after_s=t.num("lost_after_s", d.lost_after_s, positive))
+                       lost_after_s=t.num("lost_after_s", d.lost_after_s, positive),
+                       stationary_gate_sigma=t.num("stationary_gate_sigma", d.stationary_gate_sigma, non_negative))
     t.done()
     return f

@@ -33,6 +33,10 @@ class FilterSettings:
     accel_sigma_m_s2: float = 0.5  # how hard the target manoeuvres (white acceleration)
     initial_speed_sigma_m_s: float = 10.0  # before any velocity is known
     lost_after_s: float = 10.0  # no fix for longer than this: the target is lost
+    # a velocity estimate within this many sigmas of zero is taken as zero (the target
+    # stands still): otherwise a standing target's velocity noise, carried through the
+    # 20 s horizon, moves the predicted target by metres. 0: never.
+    stationary_gate_sigma: float = 2.0
 
 
 class TargetFilter:
@@ -102,6 +106,8 @@ class TargetFilter:
         if t_s is not None and lost_at is not None and t_s > lost_at:
             x = self.x[:2] + self.x[2:] * (lost_at - self.t_s)
             return TargetTrack((float(x[0]), float(x[1])), (0.0, 0.0), t_s)
+        if self.P.any() and self.standing():
+            return TargetTrack((float(self.x[0]), float(self.x[1])), (0.0, 0.0), self.t_s if t_s is None else t_s)
         if t_s is None or t_s <= self.t_s or not self.P.any():  # a perfect fix is already a CV track
             x = self.x
             at = self.t_s
@@ -109,6 +115,14 @@ class TargetFilter:
             x, _ = self._predict(t_s)
             at = t_s
         return TargetTrack((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), at)
+
+    def standing(self) -> bool:
+        """Is the estimated velocity indistinguishable from zero (the stationary gate)?"""
+        k = self.settings.stationary_gate_sigma
+        if k <= 0 or self.x is None:
+            return False
+        var = max(float(self.P[2, 2] + self.P[3, 3]) / 2.0, 1e-12)
+        return float(self.x[2] ** 2 + self.x[3] ** 2) < k * k * var
 
     def position_sigma_m(self) -> float:
         return float(np.sqrt(max(self.P[0, 0], self.P[1, 1])))
