@@ -9,3 +9,12 @@ SCENARIOS = ROOT / "scenarios"
 @pytest.fixture(scope="session")
 def scenario_dir() -> Path:
     return SCENARIOS
+
+
+@pytest.fixture
+def vehicle(scenario_dir):
+    from _vehicle import Vehicle
+
+    v = Vehicle(scenario_dir)
+    yield v
+    v.close()

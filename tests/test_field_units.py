@@ -96,10 +96,10 @@ def test_track_files_csv_and_geojson(tmp_path):
     (tmp_path / "b.geojson").write_text(json.dumps(doc))
     tr2 = load_track(tmp_path / "b.geojson", *HOME, MissionClock(parse_utc("2026-12-16T20:00:00Z")))
     assert tr2.position(15.0) == pytest.approx((50.0, 100.0), abs=0.01)
-    with pytest.raises(ScenarioError, match="no mission start|start time"):
+    with pytest.raises(ScenarioError, match="start time"):
         load_track(tmp_path / "b.geojson", *HOME)
     (tmp_path / "bad.csv").write_text("time,lat,lon\n0,1,2\n")
-    with pytest.raises(ScenarioError, match="bad.csv: the CSV header must name"):
+    with pytest.raises(ScenarioError, match=r"bad\.csv: the CSV header must name"):
         load_track(tmp_path / "bad.csv", *HOME)
     (tmp_path / "back.csv").write_text("t_s,lat_deg,lon_deg\n5,40.79,-77.86\n1,40.79,-77.86\n")
     with pytest.raises(ScenarioError, match="increase"):

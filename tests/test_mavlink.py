@@ -4,66 +4,18 @@ without sockets: test_mavlink_units.py)."""
 
 import math
 import socket
-import threading
 import time
 
 import numpy as np
 import pytest
+from _vehicle import make_bridge
 from pymavlink import mavutil
 
 from kernel import units as mu
-from kernel.scenario import load_scenario
-from sim.autopilot import MODES, Autopilot
-from sim.mavlink_endpoint import Home, MavlinkEndpoint
-from sim.mavlink_telemetry import Stamping
+from sim.autopilot import MODES
 
 M = mavutil.mavlink
 LAT0, LON0 = 40.7934, -77.86
-START_UNIX = 1_797_000_000.0  # the mission's start (UTC) in these tests
-
-
-# ---------------------------------------------------------------- endpoint over UDP
-class Vehicle:
-    """One simulated vehicle endpoint serviced on a thread, flying a kinematic model."""
-
-    def __init__(self, scenario_dir, stamping="lockstep", boot_s=0.0):
-        self.scenario = load_scenario(scenario_dir / "case2.toml")
-        v = self.scenario.vehicles[0]
-        self.ap = Autopilot(v.limits, v.initial_state(), v.alt_m)
-        home = Home(self.scenario.home_lat_deg, self.scenario.home_lon_deg, self.scenario.home_alt_m)
-        self.ep = MavlinkEndpoint(v.id, 1, self.ap, home,
-                                  stamping=Stamping(kind=stamping, boot_s=boot_s, start_unix_s=START_UNIX))
-        self.x = v.initial_state()
-        self.t = 0.0
-        self.paused = threading.Event()
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.loop, daemon=True)
-        self.thread.start()
-
-    def loop(self):
-        from kernel.models import rk4_step
-
-        while not self.stop.is_set():
-            self.ep.poll(0.01)
-            if self.paused.is_set():
-                continue
-            u = self.ap.step(self.x, self.t, 0.02, np.zeros(2))
-            self.x = rk4_step(self.x, lambda _t, u=u: u, self.t, 0.02, np.zeros(2))
-            self.t += 0.02
-            self.ep.update(self.x, self.t, np.zeros(2))
-            time.sleep(0.005)
-
-    def close(self):
-        self.stop.set()
-        self.thread.join(2)
-        self.ep.close()
-
-
-@pytest.fixture
-def vehicle(scenario_dir):
-    v = Vehicle(scenario_dir)
-    yield v
-    v.close()
 
 
 def gcs(vehicle):
@@ -177,16 +129,6 @@ def test_garbage_and_unexpected_messages_change_nothing(vehicle):
 
 
 # --------------------------------------------------------------------------- bridge
-def make_bridge(vehicle, **kw):
-    from agents.mavlink_bridge import BridgeConfig, MavlinkBridge
-
-    s = vehicle.scenario
-    kw = {"engage": True, **kw}
-    return MavlinkBridge(BridgeConfig(connection=f"udpout:127.0.0.1:{vehicle.ep.port}", vehicle_id="uav1",
-                                      home_lat_deg=s.home_lat_deg, home_lon_deg=s.home_lon_deg, alt_m=91.44,
-                                      mission_start_unix_s=START_UNIX, **kw))
-
-
 def test_bridge_state_matches_truth_and_engages_guided_when_asked(vehicle):
     bridge = make_bridge(vehicle)
     try:
