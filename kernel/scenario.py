@@ -226,9 +226,20 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         start_unix_s=start,
         fence=fence,
         filter=estimation,
-        raw=data,
+        raw=_portable(data, Path(source).parent),
         **home_vals,
     )
+
+
+def _portable(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    """The file as parsed, with track files made absolute: a run record carries it, and
+    must load again wherever the record is."""
+    targets = data.get("targets")
+    if not isinstance(targets, list) or not any(isinstance(t, dict) and "track_file" in t for t in targets):
+        return data
+    fixed = [{**t, "track_file": str((base / t["track_file"]).resolve())} if isinstance(t, dict) and
+             isinstance(t.get("track_file"), str) else t for t in targets]
+    return {**data, "targets": fixed}
 
 
 def load_scenario(path: str | Path, schemes: Sequence[str] | None = None) -> Scenario:
