@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.clockwatch import ClockWatch
 from agents.config import AgentConfig
 from agents.faults import PlanFaults
 from agents.link import VehicleLink
@@ -76,6 +77,7 @@ class AgentNode:
         self.state: VehicleState | None = None
         self.targets = TargetBook(cfg.vehicle_id, cfg.targets, cfg.estimation, self.log)
         self.pilot = PilotWatch(cfg.vehicle_id, self.log)  # has the pilot taken the vehicle?
+        self.clocks = ClockWatch(cfg.vehicle_id, self.log)  # do our peers' clocks agree with ours?
         self.pending: _Round | None = None
         self.finished = False
         self.next_plan_t: float | None = None
@@ -113,6 +115,10 @@ class AgentNode:
         if isinstance(msg, PlanMsg):
             if self.peers.add(msg):
                 self.log.write("peer_plan", peer=msg.sender, cycle=msg.cycle, round=msg.round, t_s=msg.t_s)
+                if msg.sent_unix_s > 0:
+                    self.clocks.check(msg.sender, "host", time.time() - msg.sent_unix_s)
+                if self.cfg.clock == "realtime" and self.state is not None:
+                    self.clocks.check(msg.sender, "mission", max(msg.t_s - self.state.t_s, 0.0))
             return True  # our own plan coming back, or a stranger's: ignored, not an error
         if isinstance(msg, TargetMsg):
             return self.targets.add(msg.target, msg.to_fix())
@@ -148,7 +154,8 @@ class AgentNode:
             events=tuple(self.peers.events) if final else (),
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
             iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0),
-            note=(note or "; ".join(n for n in (self.link.health().note, self.targets.note()) if n))[:200],
+            note=(note or "; ".join(n for n in (self.link.health().note, self.targets.note(), self.clocks.note())
+                                    if n))[:200],
         )
         self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
 

@@ -165,6 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     fixes.add_argument("--fix-rate", type=float, default=0.0, metavar="HZ",
                        help="fixes per second (0: with every state publication; rover: 1)")
     fixes.add_argument("--fix-dropout", type=float, default=0.0, metavar="P", help="lose each mesh fix with P")
+    fixes.add_argument("--fix-outage", action="append", default=[], type=_window, metavar="A:B",
+                       help="no mesh fixes from mission time A to B s (repeatable)")
     fixes.add_argument("--rover-ports", metavar="P1,...", help="UDP port of each target's rover")
     simp.add_argument("--late", action="append", default=[], metavar="AGENT@S",
                       help="an agent that joins at mission time S: not waited for at the start; in lockstep the "

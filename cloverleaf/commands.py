@@ -165,7 +165,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
                          boot_s=_floats(args.boot_s, "--boot-s", len(scenario.vehicles)), start_unix_s=start)
     rover_ports = tuple(int(x) for x in _floats(args.rover_ports, "--rover-ports", len(scenario.targets)))
     fixes = FixOptions(source=args.target_fixes, noise_m=args.fix_noise, rate_hz=args.fix_rate,
-                       dropout=args.fix_dropout, rover_ports=rover_ports,
+                       dropout=args.fix_dropout, outages=tuple(args.fix_outage), rover_ports=rover_ports,
                        rover=RoverOptions(host=args.mavlink_host, rate_hz=args.fix_rate or 1.0,
                                           noise_m=args.fix_noise or 5.0, start_unix_s=start))
     cfg = SimConfig(mission=mesh.mission, clock=args.clock, speed=args.speed, scheme=scenario.planner.scheme,

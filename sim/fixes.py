@@ -3,7 +3,8 @@
 - "mesh" (the default): `target/<id>` fixes on the mesh from the truth — exact, at every
   state publication (each cycle in lockstep, each step in realtime), as before; or with
   `noise_m` of Gaussian position error (then no velocity: the agents' filter estimates
-  it), at `rate_hz`, and losing each fix with probability `dropout`.
+  it), at `rate_hz`, losing each fix with probability `dropout`, and none at all during
+  `outages` (the agents then report the target lost and hold over its last estimate).
 - "rover": no fixes on the mesh; each target rides a simulated MAVLink rover
   (`sim.mavlink_rover`) for `cloverleaf target --mavlink` to read.
 - "none": the simulator tells nobody where the target is (a track file, a detector or
@@ -34,6 +35,7 @@ class FixOptions:
     noise_m: float = 0.0
     rate_hz: float = 0.0  # 0: with every state publication
     dropout: float = 0.0
+    outages: tuple[tuple[float, float], ...] = ()  # (from, to) mission s: no fixes at all
     seed: int = 11
     rover: RoverOptions = field(default_factory=RoverOptions)
     rover_ports: tuple[int, ...] = ()  # one per target; empty: any free port
@@ -71,8 +73,9 @@ class TargetFixes:
             return seq
         if self.o.rate_hz > 0:
             self.next_s = world.t_s + 1.0 / self.o.rate_hz
+        out = any(a <= world.t_s < b for a, b in self.o.outages)
         for spec, track in zip(world.scenario.targets, world.tracks(), strict=True):
-            if self.o.dropout and self.rng.random() < self.o.dropout:
+            if out or (self.o.dropout and self.rng.random() < self.o.dropout):
                 self.dropped += 1
                 continue
             pos, vel, vel_sigma = track.pos_ne_m, track.vel_ne_m_s, 0.0

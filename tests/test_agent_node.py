@@ -220,3 +220,51 @@ def test_an_agent_whose_solves_fail_asks_its_link_to_loiter(case4):
     thread.join(timeout=5.0)
     assert calls and calls[0] == ("loiter", (0.0, 0.0))  # over the target
     assert agent.agent.stats.safe_loiters == 1 and agent.agent.stats.failed_solves == 1
+
+
+def test_a_peer_whose_clock_disagrees_is_reported_and_a_released_peer_is_not_planned_against(case4):
+    from protocol.messages import StatusMsg
+
+    bus = MemoryBus()
+    agent = make_agent(case4, "uav2", bus)
+    keys = Keys("m")
+    plan = samples()["plan"].to_plan()
+    late = PlanMsg.from_plan(plan, sender="uav1", seq=1, cycle=0, round=0, sent_unix_s=time.time() - 3.0)
+    agent.inbox.handle(keys.plan("uav1"), encode(late))
+    assert agent.clocks.reports == 1 and "uav1 host" in agent.clocks.note()
+    agent.inbox.handle(keys.plan("uav1"), encode(PlanMsg.from_plan(plan, sender="uav1", seq=2, cycle=0, round=0,
+                                                                   sent_unix_s=time.time())))
+    assert agent.clocks.note() == "" and agent.clocks.reports == 1  # agrees again: reported once
+    agent.peers.membership("uav1", True, 0.0)
+    t0 = float(plan.t_s[0])
+    assert len(agent.peers.plans(t0, 1, None, 1)) == 1
+    agent.inbox.handle(keys.status("uav1"), encode(StatusMsg(sender="uav1", seq=3, t_s=1.0, state="released")))
+    assert agent.peers.plans(t0, 1, None, 1) == [] and agent.peers.missing(("uav1",), 0, 0) == []
+    agent.inbox.handle(keys.status("uav1"), encode(StatusMsg(sender="uav1", seq=4, t_s=2.0, state="planning")))
+    assert len(agent.peers.plans(t0, 1, None, 1)) == 1
+
+
+def test_noisy_dropped_and_lost_fixes_are_filtered_and_a_lost_target_is_held(case4, tmp_path):
+    """The simulator as a noisy target source (5 m, 1 in 4 fixes lost, none from 30 to 60 s):
+    the agents' filter carries the team through, and each agent reports the target lost
+    (no fix for 10 s) and found again."""
+    from dataclasses import replace
+
+    from sim.fixes import FixOptions
+
+    bus = MemoryBus()
+    agents = [make_agent(case4, v.id, bus, event_log=str(tmp_path / f"{v.id}.jsonl")) for v in case4.vehicles]
+    fixes = FixOptions(noise_m=5.0, dropout=0.25, outages=((30.0, 60.0),))
+    sim = SimNode(replace(case4), SimConfig(mission="m", fixes=fixes), MemoryTransport(bus))
+    threads = [threading.Thread(target=a.run, kwargs={"max_wall_s": 120}) for a in agents]
+    for t in threads:
+        t.start()
+    rec = sim.run()
+    for t in threads:
+        t.join(10)
+    s = summarize(rec)
+    assert rec.extra["target_fixes"]["dropped"] > 15 and rec.extra["target_fixes"]["published"] > 20
+    assert s["coverage"] >= 0.85 and s["replans"] >= 90, (s["coverage"], s["replans"])
+    for a in agents:
+        events = [e for e in (tmp_path / f"{a.cfg.vehicle_id}.jsonl").read_text().splitlines() if "target_" in e]
+        assert len(events) == 2 and '"target_lost"' in events[0] and '"target_found"' in events[1]
