@@ -2,9 +2,10 @@
 baseline, the fallback rules, the vehicle links and the agent process's node."""
 
 from agents.central import CentralPlanner, JointResult
+from agents.config import AgentConfig
 from agents.link import LinkContext, LinkHealth, VehicleLink
 from agents.links import LINKS, open_link
-from agents.node import AgentConfig, AgentNode
+from agents.node import AgentNode
 from agents.planner import Planner, PlanResult
 from agents.runtime import PlanningAgent, loiter_plan
 

@@ -138,8 +138,8 @@ class TargetSource:
             return  # no time base yet
         t = self.clock.mission_s(unix)
         if kind == "GLOBAL_POSITION_INT":
-            vel = (cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
-            self.publish(t, msg.lat / 1e7, msg.lon / 1e7, vel, self.cfg.sigma_m, self.cfg.vel_sigma_m_s)
+            gps_vel = (cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
+            self.publish(t, msg.lat / 1e7, msg.lon / 1e7, gps_vel, self.cfg.sigma_m, self.cfg.vel_sigma_m_s)
         else:
             cov = [c for c in msg.position_cov[:2] if c > 0]
             sigma = max(cov) ** 0.5 if cov else self.cfg.sigma_m

@@ -177,8 +177,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
+    from agents.config import AgentConfig
     from agents.link import LinkContext
-    from agents.node import AgentConfig
     from cloverleaf.processes import serve_agent
     from coordinator.assignment import team_assigner
     from protocol.keys import Keys

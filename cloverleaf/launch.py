@@ -116,7 +116,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     if cfg.tls_dir and not (Path(cfg.tls_dir) / "names.json").exists():
         from cloverleaf.certs import make_mission_certs
 
-        make_mission_certs(cfg.tls_dir, ["sim", "router", *ids])
+        sources = [f"source-{t.id}" for t in scenario.targets] if cfg.field or cfg.target_file else []
+        make_mission_certs(cfg.tls_dir, ["sim", "router", *ids, *sources])
     mission = f"{scenario.name}-{os.getpid()}"
     if not NAME_RE.match(mission):
         raise ScenarioError(f"{cfg.scenario}: name {scenario.name!r} cannot name a mission: must be {NAME_RULE}")

@@ -18,9 +18,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from agents.config import AgentConfig
 from agents.link import LinkContext, VehicleLink
 from agents.links import open_link
-from agents.node import AgentConfig, AgentNode
+from agents.node import AgentNode
 from agents.target_source import SourceConfig, TargetSource
 from coordinator.assignment import TargetAssigner
 from kernel.clock import format_utc

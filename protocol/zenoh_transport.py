@@ -95,7 +95,9 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     """Access control for a router: everyone may subscribe, query and hold liveliness
     tokens on cloverleaf keys, but each agent may put only on its own plan and status keys
     and answer queries only for its own plan key (a late joiner cannot be handed a forged
-    plan), and only the simulator may put states, target fixes and ticks."""
+    plan), and only the simulator may put states, target fixes and ticks — besides a target
+    source `source-<id>` on its target's fixes and a detector `detector-<id>` on its
+    detections."""
     reading = ["declare_subscriber", "query", "liveliness_token", "declare_liveliness_subscriber",
                "liveliness_query"]
     rules = [
@@ -111,6 +113,13 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     subjects = [{"id": sim, "cert_common_names": [sim]}]
     policies = [{"id": "sim", "rules": ["read", "deliver", "answer-admin", "sim-writes"], "subjects": [sim]}]
     for a in agents:
+        own = {"source": "target", "detector": "detection"}.get(a.split("-", 1)[0]) if "-" in a else None
+        if own:  # a target source (source-<id>) or an image detector (detector-<id>): its target's key only
+            subjects.append({"id": a, "cert_common_names": [a]})
+            rules.append({"id": f"{a}-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+                          "key_exprs": [f"cloverleaf/*/{own}/{a.split('-', 1)[1]}"]})
+            policies.append({"id": a, "rules": ["read", "deliver", f"{a}-writes"], "subjects": [a]})
+            continue
         rules.append({"id": f"{a}-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
                       "key_exprs": [f"cloverleaf/*/plan/{a}", f"cloverleaf/*/status/{a}"]})
         rules.append({"id": f"{a}-answers", "permission": "allow", "flows": ["ingress"],

@@ -124,8 +124,8 @@ class SimNode:
                     self._adopt(msg.sender, plan, msg)
             return True
         if isinstance(msg, StatusMsg) and msg.sender in self.team:
-            prev = self.status.get(msg.sender)
-            if prev is None or prev.state != msg.state:
+            last = self.status.get(msg.sender)
+            if last is None or last.state != msg.state:
                 self.agent_states.append((round(self.world.t_s, 3), msg.sender, msg.state))
             self.status[msg.sender] = msg
             if msg.state == "released":  # its pilot has the vehicle: not waited for

@@ -120,7 +120,8 @@ def test_telemetry_stamped_as_ardupilot_does_is_paired_and_a_tlog_is_written(sce
         vehicle.ep.next_due_s = {mid: 0.0 for mid in vehicle.ep.next_due_s}
         vehicle.ep.update(vehicle.x, vehicle.t, np.zeros(2))
         time.sleep(0.3)
-        st, gpi, att = bridge.state(), bridge.mav.conn.messages["GLOBAL_POSITION_INT"], bridge.mav.conn.messages["ATTITUDE"]
+        seen = bridge.mav.conn.messages
+        st, gpi, att = bridge.state(), seen["GLOBAL_POSITION_INT"], seen["ATTITUDE"]
         assert gpi.time_boot_ms != att.time_boot_ms  # stamped apart, as ArduPlane does
         assert att.time_boot_ms / 1000.0 > vehicle.t + 76.0  # its own boot clock
         assert st.t_s == pytest.approx(vehicle.t, abs=0.02)  # mission time, from GPS time

@@ -35,14 +35,14 @@ def launch(scenario_dir, tmp_path, name, *extra, gcs=None):
 
 
 def test_field_rehearsal_still_and_moving_target_and_the_wire(scenario_dir, tmp_path):
-    s, rec, _out, _ = launch(scenario_dir, tmp_path, "case4", "--field")
+    s, _rec, _out, _ = launch(scenario_dir, tmp_path, "case4", "--field")
     assert s["coverage"] >= 0.88 and s["overlap"] <= 0.05, (s["coverage"], s["overlap"])
     mesh = s["mesh"]
     assert mesh["target_fixes"]["source"] == "rover" and mesh["target_fixes"]["published"] == 0  # none from the sim
     assert mesh["target_fixes"]["rovers"]["tgt1"]["fixes_sent"] >= 95
     # on the wire: every cloverleaf process announced itself as an onboard computer, never 255 or a GCS
     beats = dict(mesh["target_fixes"]["rovers"]["tgt1"]["heartbeats"])
-    for vid, ev in mesh["vehicle_modes"].items():
+    for ev in mesh["vehicle_modes"].values():
         beats.update(ev["heartbeats"])
         assert [m for _t, m, _who in ev["modes"]] == ["GUIDED"]  # --engage, once
     assert beats and all(k.endswith("/191/MAV_TYPE_ONBOARD_CONTROLLER") for k in beats), beats
