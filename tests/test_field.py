@@ -5,7 +5,7 @@ apart, behind --link mavlink; the target's fixes from a simulated MAVLink rover 
 override from a ground station, the wire's heartbeats, and a track-file replay.
 
 Floors: the issue asks coverage >= 0.93 (case 4, still target); measured over repeated
-runs it is 0.91-0.95 (benchmarks/field.py, README), so the test holds 0.88; MAVLink runs
+runs it is 0.92-0.97 (benchmarks/field.py, README), so the test holds 0.90; MAVLink runs
 are not bitwise reproducible."""
 
 import json
@@ -36,7 +36,7 @@ def launch(scenario_dir, tmp_path, name, *extra, gcs=None):
 
 def test_field_rehearsal_still_and_moving_target_and_the_wire(scenario_dir, tmp_path):
     s, _rec, _out, _ = launch(scenario_dir, tmp_path, "case4", "--field")
-    assert s["coverage"] >= 0.88 and s["overlap"] <= 0.05, (s["coverage"], s["overlap"])
+    assert s["coverage"] >= 0.90 and s["overlap"] <= 0.05, (s["coverage"], s["overlap"])
     mesh = s["mesh"]
     assert mesh["target_fixes"]["source"] == "rover" and mesh["target_fixes"]["published"] == 0  # none from the sim
     assert mesh["target_fixes"]["rovers"]["tgt1"]["fixes_sent"] >= 95

@@ -98,3 +98,15 @@ def test_launch_over_tls(scenario_dir, tmp_path):
     data = json.loads(js.read_text())
     assert data["coverage"] >= 0.95 and data["mesh"]["missing_plans"] == 0
     assert (tmp_path / "certs" / "uav2.pem").exists()
+
+
+def test_target_sources_and_detectors_may_put_only_on_their_own_target():
+    from protocol.zenoh_transport import mission_acl
+
+    acl = mission_acl(["uav1", "source-tgt1", "detector-tgt1"])
+    puts = {r["id"]: r["key_exprs"] for r in acl["rules"] if r["messages"] == ["put"]}
+    assert puts["source-tgt1-writes"] == ["cloverleaf/*/target/tgt1"]
+    assert puts["detector-tgt1-writes"] == ["cloverleaf/*/detection/tgt1"]
+    pol = {p["id"]: p["rules"] for p in acl["policies"]}
+    assert pol["source-tgt1"] == ["read", "deliver", "source-tgt1-writes"]  # no plan, status or answers
+    assert puts["uav1-writes"] == ["cloverleaf/*/plan/uav1", "cloverleaf/*/status/uav1"]
