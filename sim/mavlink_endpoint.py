@@ -89,7 +89,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         self.next_due_s: dict[int, float] = {mid: 0.0 for mid in self.intervals_s}
         self.last_attitude_target_ms: int | None = None
         self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
-        self._last_beat_wall = 0.0
+        self._last_beat_wall = self._last_update_wall = 0.0
         self._x = np.zeros(4)
         self._t_s = 0.0
         self._wind = np.zeros(2)
@@ -135,9 +135,10 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         return True
 
     def beat(self) -> None:
-        """A heartbeat, if none went out in the last wall second (while the mission clock
-        stands, streams in mission time are silent)."""
-        if self.peers and time.monotonic() - self._last_beat_wall >= 1.0:
+        """A heartbeat each wall second while the mission clock stands (no step for a
+        second: streams in mission time are silent); while it runs, the 1 Hz stream alone."""
+        now = time.monotonic()
+        if self.peers and now - self._last_update_wall >= 1.0 and now - self._last_beat_wall >= 1.0:
             self._emit(M.MAVLINK_MSG_ID_HEARTBEAT)
 
     def mode_changed(self, by: Any) -> None:
@@ -148,7 +149,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
     def update(self, x: np.ndarray, t_s: float, wind_ne: np.ndarray) -> bool:
         """Record the truth and send every stream that is due; True if ATTITUDE went out."""
         self._x, self._t_s, self._wind = np.asarray(x, dtype=float), t_s, np.asarray(wind_ne, dtype=float)
-        now = time.monotonic()
+        now = self._last_update_wall = time.monotonic()
         for addr in [a for a, seen in self.peers.items() if now - seen > PEER_TIMEOUT_S]:
             del self.peers[addr]
         sent_attitude = False

@@ -17,7 +17,24 @@ def cli(*args, timeout=300):
 
 def test_help_lists_commands():
     out = cli("--help")
-    assert out.returncode == 0 and "run" in out.stdout
+    assert out.returncode == 0 and "run" in out.stdout and "target" in out.stdout
+
+
+def test_version():
+    from importlib.metadata import version
+
+    out = cli("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"cloverleaf {version('cloverleaf')}"
+
+
+def test_a_bad_mission_start_and_a_bad_track_file_are_named(tmp_path, scenario_dir):
+    out = cli("target", str(scenario_dir / "case4.toml"), "--detections", "--mission-start", "noon", "--mode", "peer")
+    assert out.returncode == 2 and "--mission-start: not a UTC time: 'noon'" in out.stderr
+    bad = tmp_path / "t.toml"
+    bad.write_text('duration_s = 10\n[[vehicles]]\nid = "uav1"\ninitial = { north_m = 0, east_m = 0, speed_m_s = 20 }\n'
+                   '[[targets]]\nid = "t"\ntrack_file = "missing.csv"\n')
+    out = cli("run", str(bad))
+    assert out.returncode == 2 and "missing.csv: no such track file" in out.stderr
 
 
 def test_bad_scenario_is_a_clear_error_and_nothing_runs(tmp_path):
