@@ -181,7 +181,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             cmd = [*base, "agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint,
                    "--event-log", str(logs / f"{v.id}.jsonl")]
             if udp_ports:
-                cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}", "--engage"]
+                cmd += ["--mavlink", f"udpout:127.0.0.1:{udp_ports[i]}", "--engage",
+                        "--tlog", str(logs / f"{v.id}.tlog")]
             if cfg.plan_loss:
                 cmd += ["--plan-loss", str(cfg.plan_loss)]
             if cfg.plan_delay_s:
