@@ -233,7 +233,9 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
         deadline = time.monotonic() + 60
         agent_pid = None
         while agent_pid is None and time.monotonic() < deadline:
-            out = subprocess.run(["pgrep", "-f", "cloverleaf.cli.*agent --id uav1"], capture_output=True, text=True)
+            # this launcher's own child only: another suite on the machine may be running agents too
+            out = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "cloverleaf.cli.*agent --id uav1"],
+                                 capture_output=True, text=True)
             pids = [int(p) for p in out.stdout.split()]
             agent_pid = pids[0] if pids else None
             time.sleep(0.2)
