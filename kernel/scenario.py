@@ -19,7 +19,15 @@ import numpy as np
 from kernel.clock import MissionClock, parse_utc
 from kernel.config import Fence, PlannerConfig, Weights
 from kernel.models import Camera, Limits, Surrogate
-from kernel.scenario_tables import camera_table, fence_table, filter_table, limits_table, surrogate_table, weights_table
+from kernel.scenario_tables import (
+    camera_table,
+    fence_table,
+    filter_table,
+    limits_table,
+    motion_table,
+    surrogate_table,
+    weights_table,
+)
 from kernel.tables import ScenarioError, Table, positive, within
 from kernel.target_filter import FilterSettings
 from kernel.track import TrackPath, load_track
@@ -136,7 +144,8 @@ def _vehicle(t: Table) -> VehicleSpec:
     return spec
 
 
-def _target(t: Table, base: Path, home: tuple[float, float], clock: MissionClock | None) -> TargetSpec:
+def _target(t: Table, base: Path, home: tuple[float, float], clock: MissionClock | None,
+            duration_s: float) -> TargetSpec:
     spec = TargetSpec(
         id=t.name("id"),
         north_m=t.num("north_m", 0.0),
@@ -145,9 +154,13 @@ def _target(t: Table, base: Path, home: tuple[float, float], clock: MissionClock
         vel_east_m_s=t.num("vel_east_m_s", 0.0),
     )
     track_file = t.text("track_file", "")
+    track = motion_table(t, spec, duration_s)
     t.done()
+    if track_file and track is not None:
+        raise t.error("track_file", "a target follows either a track file or a motion (turn, stop_go, waypoints)")
     if track_file:
         track = load_track(base / track_file, home[0], home[1], clock)
+    if track is not None:
         n0, e0 = track.position(0.0)
         spec = replace(spec, north_m=n0, east_m=e0, track=track)
     return spec
@@ -204,7 +217,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
     vehicles = tuple(_vehicle(v) for v in top.tables("vehicles"))
     home_ll = (home_vals["home_lat_deg"], home_vals["home_lon_deg"])
     clock = MissionClock(start) if start is not None else None
-    targets = tuple(_target(t, Path(source).parent, home_ll, clock) for t in top.tables("targets"))
+    targets = tuple(_target(t, Path(source).parent, home_ll, clock, duration) for t in top.tables("targets"))
     fence = fence_table(top.table("fence"))
     estimation = filter_table(top.table("estimation"))
     top.done()

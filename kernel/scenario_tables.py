@@ -4,11 +4,14 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from kernel.config import Fence, Weights
 from kernel.models import Camera, Limits, Surrogate
+from kernel.motion import constant_turn, stop_and_go, waypoints
 from kernel.tables import Table, non_negative, positive, within
 from kernel.target_filter import FilterSettings
+from kernel.track import TrackPath
 
 
 def limits_table(t: Table) -> Limits:
@@ -78,3 +81,32 @@ def filter_table(t: Table) -> FilterSettings:
                        stationary_gate_sigma=t.num("stationary_gate_sigma", d.stationary_gate_sigma, non_negative))
     t.done()
     return f
+
+
+def motion_table(t: Table, spec: Any, duration_s: float) -> TrackPath | None:
+    """A target's declared motion, if any: `turn_rate_deg_s` (a constant turn at its initial
+    velocity), `stop_go = { go_s, stop_s }`, or `waypoints = [[n, e], ...]` with `speed_m_s`."""
+    turn = t.num("turn_rate_deg_s", 0.0, within(-30.0, 30.0))
+    sg = t.table("stop_go")
+    pts = t.points("waypoints")
+    speed = t.num("speed_m_s", 0.0, non_negative)
+    n0, e0, vn, ve = spec.north_m, spec.east_m, spec.vel_north_m_s, spec.vel_east_m_s
+    chosen = [name for name, on in (("turn_rate_deg_s", turn != 0.0), ("stop_go", bool(sg.data)),
+                                    ("waypoints", pts is not None)) if on]
+    if len(chosen) > 1:
+        raise t.error(chosen[1], f"a target has one motion; {chosen[0]} is given too")
+    if pts is not None:
+        if speed <= 0:
+            raise t.error("speed_m_s", "waypoints need a positive speed_m_s")
+        return waypoints(pts, speed, duration_s)
+    if speed:
+        raise t.error("speed_m_s", "is only for waypoints")
+    if sg.data:
+        go, stop = sg.num("go_s", check=positive), sg.num("stop_s", check=positive)
+        sg.done()
+        return stop_and_go(n0, e0, vn, ve, go, stop, duration_s)
+    if turn:
+        if math.hypot(vn, ve) == 0:
+            raise t.error("turn_rate_deg_s", "a turning target needs a velocity (vel_north_m_s, vel_east_m_s)")
+        return constant_turn(n0, e0, vn, ve, math.radians(turn), duration_s)
+    return None

@@ -88,6 +88,19 @@ class Table:
             raise self.error(key, f"must be {NAME_RULE}, got {value!r}")
         return value
 
+    def points(self, key: str) -> list[tuple[float, float]] | None:
+        """An array of [north_m, east_m] pairs (None if absent)."""
+        self.used.add(key)
+        if key not in self.data:
+            return None
+        value = self.data[key]
+        ok = isinstance(value, list) and len(value) >= 2 and all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and math.isfinite(x) for x in p) for p in value)
+        if not ok:
+            raise self.error(key, f"must be an array of at least two [north_m, east_m] pairs, got {value!r}")
+        return [(float(p[0]), float(p[1])) for p in value]
+
     def table(self, key: str) -> Table:
         self.used.add(key)
         return Table(self.data.get(key, {}), self._where(key), self.source)
