@@ -36,8 +36,8 @@ class ClockWatch:
         if bad and key not in self.off:
             self.off[key] = offset_s
             self.reports += 1
-            log.warning("%s: %s's %s clock disagrees with ours by %+.2f s (tolerance %.1f s)", self.vehicle_id, peer,
-                        kind, offset_s, self.tolerance_s)
+            log.warning("%s: %s's %s clock disagrees with ours by %+.2f s (tolerance %.1f s; or its plans arrive "
+                        "that late)", self.vehicle_id, peer, kind, offset_s, self.tolerance_s)
             self.log.write("clock_disagrees", peer=peer, clock=kind, offset_s=round(offset_s, 3))
         elif not bad and key in self.off:
             del self.off[key]
