@@ -23,6 +23,10 @@ def format_summary(summary: dict[str, Any]) -> str:
         f" p95 {f(sm['p95'], '.2f')} max {f(sm['max'], '.2f')}",
         f"  {'vehicle':<10}{'coverage':>10}{'first s':>9}{'max m':>8}{'replans':>9}{'failed':>8}{'med ms':>8}",
     ]
+    if "clip_count" in summary:
+        c = summary["clip_count"]
+        lines.insert(3, f"  clipped: speed {c['speed']} steps, commands {c['command']}, bank {c['bank']}, "
+                        f"bank rate {c['bank_rate']} steps")
     if len(summary.get("targets", {})) > 1:
         lines.insert(2, f"  worst-served target coverage {f(summary['coverage_min'])} (mean over targets above)")
         lines.insert(3, f"  {'target':<10}{'coverage':>10}{'overlap':>9}{'first s':>9}{'max m':>8}")

@@ -49,6 +49,8 @@ class Autopilot:
         self.forced_roll_rad = 0.0
         self.forced_roll_t_s: float | None = None
         self.climb_rate_m_s = 0.0
+        self.bank_clips = 0  # roll commands beyond the bank limit (clipped)
+        self.bank_rate_clips = 0  # steps the roll-rate limit held the bank back
 
     # -- commands (each returns None if accepted, else the reason) ------------------
     def set_mode(self, custom_mode: int, x: np.ndarray) -> str | None:
@@ -85,6 +87,8 @@ class Autopilot:
             return "SET_ATTITUDE_TARGET is only obeyed in GUIDED"
         if not math.isfinite(roll_rad):
             return "non-finite roll"
+        if abs(roll_rad) > self.limits.bank_max_rad + 1e-9:
+            self.bank_clips += 1
         self.forced_roll_rad = float(np.clip(roll_rad, -self.limits.bank_max_rad, self.limits.bank_max_rad))
         self.forced_roll_t_s = t_s
         return None
@@ -119,6 +123,8 @@ class Autopilot:
         """Advance the inner loop by dt; returns the control (accel, bank) for the airframe."""
         cmd = self.roll_command(x, t_s, wind_ne)
         rate = (cmd - self.bank_rad) / self.loop.roll_tau_s
+        if abs(rate) > self.loop.roll_rate_max_rad_s:
+            self.bank_rate_clips += 1
         rate = float(np.clip(rate, -self.loop.roll_rate_max_rad_s, self.loop.roll_rate_max_rad_s))
         self.bank_rad = float(np.clip(self.bank_rad + rate * dt_s, -self.limits.bank_max_rad, self.limits.bank_max_rad))
         accel = float(np.clip(self.loop.speed_gain_1_s * (self.target_speed_m_s - x[V]),

@@ -97,7 +97,8 @@ class MavlinkFleet:
                 ep.beat()
 
     def counters(self) -> dict[str, dict[str, int]]:
-        return {vid: dict(vars(ep.counters)) for vid, ep in self.endpoints.items()}
+        return {vid: {**vars(ep.counters), "bank_clips": ep.autopilot.bank_clips,
+                      "bank_rate_clips": ep.autopilot.bank_rate_clips} for vid, ep in self.endpoints.items()}
 
     def events(self) -> dict[str, Any]:
         return {vid: {"modes": ep.events.modes, "commands": ep.events.commands,

@@ -68,6 +68,11 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
             "limit_violations": rec.limit_violations.get(vid, 0),
             "speed_saturations": rec.speed_saturations.get(vid, 0),
         }
+    inner = rec.extra.get("mavlink", {})  # the simulated autopilots' inner loops, when flown through MAVLink
+    for vid, pv in per_vehicle.items():
+        pv["clip_count"] = {"speed": pv["speed_saturations"], "command": pv["limit_violations"],
+                            "bank": inner.get(vid, {}).get("bank_clips", 0),
+                            "bank_rate": inner.get(vid, {}).get("bank_rate_clips", 0)}
     rng_all = [pv["max_range_m"] for pv in per_vehicle.values() if pv["max_range_m"] is not None]
     firsts = [t["first_sight_s"] for t in targets.values() if t["first_sight_s"] is not None]
     out: dict[str, Any] = {
@@ -89,6 +94,11 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
         "wall_s": rec.wall_s,
         "wall_per_sim_s": rec.wall_s / rec.scenario.duration_s,
         "per_vehicle": per_vehicle,
+        # how often the simulator or the inner loop had to clip what it was asked to fly: steps
+        # ending outside the speed band, accel/bank commands outside the envelope, roll
+        # commands beyond the bank limit and steps held back by the roll-rate limit
+        "clip_count": {k: sum(pv["clip_count"][k] for pv in per_vehicle.values())
+                       for k in ("speed", "command", "bank", "bank_rate")},
     }
     if window is not None:
         out["window"] = _window(rec, all_views, window)

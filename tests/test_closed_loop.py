@@ -29,12 +29,14 @@ def test_case2_cloverleaf(scenario_dir):
 
 
 def test_case3_slow_target_floor(scenario_dir):
-    _, out = run(scenario_dir, "case3")
+    rec, out = run(scenario_dir, "case3")
     # SPEC §7: clipped at stall an independent implementation reaches 0.872; floor 0.86
     assert out["coverage"] >= 0.86
     # midpoint speed limits on: the plans never ask for less than stall, so the
     # simulator (almost) never has to hold the speed up
     assert out["per_vehicle"]["uav1"]["speed_saturations"] <= 20
+    assert out["clip_count"]["speed"] == sum(rec.speed_saturations.values()) <= 20  # the run reports its clipping
+    assert out["clip_count"]["command"] == 0 and out["clip_count"]["bank_rate"] == 0  # flown directly
 
 
 def test_case4_two_uavs_stagger(scenario_dir):

@@ -110,3 +110,15 @@ def test_unsupported_mode_is_refused_with_a_reason():
     ap = Autopilot(Limits(), [*np.zeros(4), 0, 0, 15, 0], 91.44)
     why = ap.set_mode(MODES["AUTO"], np.zeros(4))
     assert why and "AUTO" in why and ap.mode == MODES["FBWA"]
+
+
+def test_the_inner_loop_counts_what_it_clips():
+    lim = Limits()
+    ap = Autopilot(lim, np.array([0.0, 0.0, 20.0, 0.0]), 100.0, InnerLoop(roll_tau_s=0.25))
+    ap.set_mode(MODES["GUIDED"], np.zeros(4))
+    assert ap.force_roll(math.radians(45), 0.0) is None and ap.bank_clips == 1  # beyond the 30° limit
+    assert ap.forced_roll_rad == pytest.approx(lim.bank_max_rad)
+    ap.step(np.array([0.0, 0.0, 20.0, 0.0]), 0.0, 0.02, np.zeros(2))  # 30° off at a 0.25 s lag: 120°/s asked
+    assert ap.bank_rate_clips == 1
+    ap.force_roll(math.radians(10), 0.1)
+    assert ap.bank_clips == 1
