@@ -135,10 +135,7 @@ class MavlinkBridge:
             self._on_message(msg, now)
 
     def _mission_s(self, boot_ms: int) -> float | None:
-        if self.cfg.time_source == "host":
-            self.boot.host(boot_ms, time.time())
-        unix = self.boot.unix_s(boot_ms)
-        return None if unix is None else self.clock.mission_s(unix)
+        return self.boot.mission_s(boot_ms, self.clock, time.time() if self.cfg.time_source == "host" else None)
 
     def _on_message(self, msg: Any, now: float) -> None:
         kind = msg.get_type()

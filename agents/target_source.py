@@ -131,12 +131,9 @@ class TargetSource:
         if kind != self.cfg.message:
             return
         stamp = msg.time_boot_ms if kind == "GLOBAL_POSITION_INT" else msg.timestamp
-        if self.cfg.time_source == "host":
-            boot.host(int(stamp), time.time())
-        unix = boot.unix_s(int(stamp))
-        if unix is None:
+        t = boot.mission_s(int(stamp), self.clock, time.time() if self.cfg.time_source == "host" else None)
+        if t is None:
             return  # no time base yet
-        t = self.clock.mission_s(unix)
         if kind == "GLOBAL_POSITION_INT":
             gps_vel = (cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
             self.publish(t, msg.lat / 1e7, msg.lon / 1e7, gps_vel, self.cfg.sigma_m, self.cfg.vel_sigma_m_s)

@@ -74,6 +74,14 @@ class BootClock:
     def unix_s(self, boot_ms: int) -> float | None:
         return None if self.offset_s is None else self.offset_s + boot_ms / 1000.0
 
+    def mission_s(self, boot_ms: int, clock: MissionClock, host_unix_s: float | None = None) -> float | None:
+        """Mission time of a stamp (None before any mapping); `host_unix_s`, the host's
+        clock at receipt, first feeds the host mapping."""
+        if host_unix_s is not None:
+            self.host(boot_ms, host_unix_s)
+        unix = self.unix_s(boot_ms)
+        return None if unix is None else clock.mission_s(unix)
+
     def disagreement_s(self, unix_usec: int, boot_ms: int) -> float:
         """How far a SYSTEM_TIME pair is from this mapping (0 if there is none yet)."""
         if self.offset_s is None or unix_usec <= 0:

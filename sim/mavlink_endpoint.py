@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from sim.autopilot import Autopilot
 from sim.mavlink_commands import CommandHandling
 from sim.mavlink_services import ServiceHandling
-from sim.mavlink_telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding
+from sim.mavlink_telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding, heartbeat_key
 
 log = logging.getLogger(__name__)
 
@@ -195,9 +195,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
             self.counters.bad_data += 1
             return
         if kind == "HEARTBEAT":
-            types = M.enums["MAV_TYPE"]
-            name = types[msg.type].name if msg.type in types else str(msg.type)
-            self.events.heartbeats[f"{msg.get_srcSystem()}/{msg.get_srcComponent()}/{name}"] += 1
+            self.events.heartbeats[heartbeat_key(msg)] += 1
             return
         if not self._for_us(msg):
             self.counters.unexpected += 1

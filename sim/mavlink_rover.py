@@ -19,6 +19,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from kernel.units import m_s_to_cm_s, m_to_mm, ned_to_global_e7
+from sim.mavlink_telemetry import heartbeat_key
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +72,10 @@ class MavlinkRover:
             except OSError as exc:
                 log.debug("rover: send to %s failed: %s", addr, exc)
 
+    def beat(self) -> None:
+        self._send(self.mav.heartbeat_encode(M.MAV_TYPE_GROUND_ROVER, M.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                             M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, M.MAV_STATE_ACTIVE))
+
     def poll(self) -> None:
         while True:
             try:
@@ -81,8 +86,7 @@ class MavlinkRover:
             try:
                 for msg in self.mav.parse_buffer(data) or []:
                     if msg.get_type() == "HEARTBEAT":
-                        name = M.enums["MAV_TYPE"][msg.type].name if msg.type in M.enums["MAV_TYPE"] else msg.type
-                        self.heartbeats[f"{msg.get_srcSystem()}/{msg.get_srcComponent()}/{name}"] += 1
+                        self.heartbeats[heartbeat_key(msg)] += 1
             except Exception:  # garbage: ignored, the rover only streams
                 continue
 
@@ -95,8 +99,7 @@ class MavlinkRover:
         boot_ms = round((t_s + jitter + self.o.boot_s) * 1000) & 0xFFFFFFFF
         if t_s + 1e-9 >= self.next_beat_s:
             self.next_beat_s = t_s + 1.0
-            self._send(self.mav.heartbeat_encode(M.MAV_TYPE_GROUND_ROVER, M.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                                 M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, M.MAV_STATE_ACTIVE))
+            self.beat()
             unix_us = round((self.o.start_unix_s + t_s + jitter) * 1e6) if self.o.start_unix_s > 0 else 0
             self._send(self.mav.system_time_encode(unix_us, boot_ms))
         if self.o.rate_hz > 0 and t_s + 1e-9 >= self.next_fix_s:
@@ -116,7 +119,6 @@ def wall_beat(rover: MavlinkRover, last: float) -> float:
     """Keep the rover's heartbeat going while the mission clock stands; returns the time."""
     now = time.monotonic()
     if now - last >= 1.0 and rover.peers:
-        rover._send(rover.mav.heartbeat_encode(M.MAV_TYPE_GROUND_ROVER, M.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                               M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, M.MAV_STATE_ACTIVE))
+        rover.beat()
         return now
     return last

@@ -53,6 +53,13 @@ CAPABILITIES = sum(_S[f"MAV_PROTOCOL_CAPABILITY_{n}"] for n in (
 FIRMWARE_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL  # "ArduPlane V4.5.7"
 
 
+def heartbeat_key(msg: Any) -> str:
+    """"system/component/MAV_TYPE_..." of a received heartbeat: who announced itself as what."""
+    types = M.enums["MAV_TYPE"]
+    name = types[msg.type].name if msg.type in types else str(msg.type)
+    return f"{msg.get_srcSystem()}/{msg.get_srcComponent()}/{name}"
+
+
 @dataclass(frozen=True, kw_only=True)
 class Stamping:
     kind: str = "lockstep"
