@@ -30,7 +30,9 @@ class AgentConfig:
     event_log: str | None = None
     targets: tuple[str, ...] = ("tgt1",)  # the mission's target ids; fixes for others are ignored
     estimation: FilterSettings = field(default_factory=FilterSettings)
-    state_tolerance_s: float = 0.25  # lockstep: a state stamped this near the tick is carried to it
+    # lockstep: a state stamped this near the tick is carried to it (telemetry is stamped when
+    # sent, a few ms after the step); under half a step, so the previous step never counts
+    state_tolerance_s: float = 0.05
 
     @property
     def position(self) -> int:
