@@ -23,6 +23,7 @@ from agents.transcription import (
     cold_guess,
     control_bounds,
     midpoint_speed_limits,
+    segment_speed_limits,
     state_bounds,
     transcribe,
     unpack,
@@ -81,6 +82,11 @@ class CentralPlanner:
             if c.midpoint_speed_limits:
                 mid, lo, hi = midpoint_speed_limits(tr.midpoints, c.limits)
                 rows += mid
+                lbg.append(lo)
+                ubg.append(hi)
+            if c.segment_speed_limits:
+                seg_rows, lo, hi = segment_speed_limits(ca.horzcat(x0[:, v], Xf[v]), Us[v], seg, c.limits)
+                rows += seg_rows
                 lbg.append(lo)
                 ubg.append(hi)
             grids.append(tr)

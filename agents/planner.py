@@ -26,6 +26,7 @@ from agents.transcription import (
     cold_guess,
     control_bounds,
     midpoint_speed_limits,
+    segment_speed_limits,
     state_bounds,
     transcribe,
     unpack,
@@ -124,6 +125,8 @@ class Planner:
         seg, alt, a_max, bank_max = ks[:_HEAD]
         w = Weights.unpack(ks[_W0:_C0])
         cam = Camera.unpack(ks[_C0:_S0])
+        if cfg.camera.pitch_rad == 0:  # SPEC's level camera: a literal 0, not a parameter
+            cam = replace(cam, pitch_rad=0.0)
         sur = Surrogate.unpack(ks[_S0:])
 
         m = cfg.samples_per_segment
@@ -143,6 +146,10 @@ class Planner:
         if cfg.midpoint_speed_limits:
             mid, lo, hi = midpoint_speed_limits(tr.midpoints, cfg.limits)
             rows += mid
+            self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
+        if cfg.segment_speed_limits:
+            seg_rows, lo, hi = segment_speed_limits(ca.horzcat(x0, X_free), U, seg, cfg.limits)
+            rows += seg_rows
             self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
         what = (f"the planner ({cfg.n_segments} segments over {cfg.horizon_s:g} s, {cfg.samples_per_segment} "

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from kernel.collocation import hermite_eval, midpoint_control, midpoint_slope, midpoint_state
-from kernel.models import NU, NX, PSI, Limits, V, aircraft_rhs
+from kernel.models import ACC, NU, NX, PSI, Limits, V, aircraft_rhs
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,20 @@ def midpoint_speed_limits(midpoints: list[Any], lim: Limits) -> tuple[list[Any],
     """
     n = len(midpoints)
     rows = [x_c[V] for x_c in midpoints]
+    return rows, np.full(n, lim.speed_min_m_s), np.full(n, lim.speed_max_m_s)
+
+
+def segment_speed_limits(X: Any, U: Any, seg: Any, lim: Limits) -> tuple[list[Any], np.ndarray, np.ndarray]:
+    """Constraint rows keeping the speed inside its limits over every whole segment.
+
+    With a linear acceleration the speed between nodes i and i+1 is a quadratic whose
+    Bernstein control points are V_i, V_i + a_i T/2 and V_{i+1}; the quadratic lies in
+    their convex hull, so bounding the middle one (the nodes are bounded already) keeps
+    the speed the aircraft is asked to fly in the band everywhere, not only at nodes and
+    midpoints. The rows are linear; at the band's edge they say "no further acceleration".
+    """
+    n = X.shape[1] - 1
+    rows = [X[V, i] + U[ACC, i] * seg / 2 for i in range(n)]
     return rows, np.full(n, lim.speed_min_m_s), np.full(n, lim.speed_max_m_s)
 
 

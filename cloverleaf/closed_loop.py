@@ -20,7 +20,7 @@ from kernel.plan import Plan, TargetTrack
 from kernel.scenario import Scenario
 from kernel.stats import SolveStats
 from sim.record import Recorder, RunRecord
-from sim.world import World
+from sim.world import World, plan_setpoints
 
 Progress = Callable[[float], None]
 
@@ -66,9 +66,11 @@ def run_closed_loop(
             first_plans.setdefault(aid, p)
         controls = {aid: p.control_at for aid, p in plans.items()}
         for _ in range(min(steps_per_cycle, n_steps - step)):
-            world.step(controls)
+            setpoints = {aid: plan_setpoints(plans[aid], world.t_s, world.vehicles[aid].spec.alt_m)
+                         for aid in world.flight_models() if aid in plans}
+            world.step(controls, setpoints=setpoints)
             step += 1
-            rec.sample()
+            rec.sample(plans)
         if progress:
             progress(world.t_s)
 

@@ -260,6 +260,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     extra = dict(record.extra)
     summary["membership"] = membership_summary(extra.pop("membership_observed", []), record.extra.get("faults", []),
                                                record.scenario.duration_s)
+    for own in ("footprint_err_m", "flight_model"):  # summarised already
+        extra.pop(own, None)
     events = extra.pop("vehicle_events", {})  # commands stay in the record; modes and heartbeats go here
     extra["vehicle_modes"] = {v: {"modes": e["modes"], "heartbeats": e["heartbeats"]} for v, e in events.items()}
     summary["mesh"] = {**extra, "failures": failures}

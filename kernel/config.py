@@ -60,6 +60,9 @@ class PlannerConfig:
     # default: it makes every plan flyable at stall but costs ~30 % solve time (measured
     # on cases 2 and 4), and only a slow target keeps the aircraft at stall.
     midpoint_speed_limits: bool = False
+    # Speed limits over every whole segment (`agents.transcription.segment_speed_limits`):
+    # the speed the aircraft is asked to fly between nodes never leaves the band.
+    segment_speed_limits: bool = False
     # Quadrature steps per segment for the objective (even; 2 = Simpson on nodes and
     # midpoints). The peers' view profiles are exchanged on the same grid.
     samples_per_segment: int = 2

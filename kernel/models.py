@@ -78,6 +78,9 @@ class Camera(Packed):
     width_px: float = 2048.0
     height_px: float = 1536.0
     focal_px: float = 2048.0 * 5.8 / 5.76
+    # The body pitch the planner assumes (nose up > 0): 0 is SPEC's level model; a real
+    # airframe flies at its trim angle of attack, which tilts a body-fixed camera back.
+    pitch_rad: float = 0.0
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -121,9 +124,11 @@ def rk4_step(x: np.ndarray, u_of_t: Any, t_s: float, dt_s: float, wind_ne: np.nd
 # ----------------------------------------------------------------------------- camera
 
 
-def line_of_sight_body(x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any) -> tuple[Any, Any, Any]:
-    """Aircraft-to-target vector in the body frame: R_x(bank) R_z(heading) r_ned (SPEC §3)."""
-    sym = _is_symbolic(x, bank_rad, alt_m, target_ne_m)
+def line_of_sight_body(x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any,
+                       pitch_rad: Any = 0.0) -> tuple[Any, Any, Any]:
+    """Aircraft-to-target vector in the body frame: R_x(bank) R_z(heading) r_ned (SPEC §3),
+    or R_x(bank) R_y(pitch) R_z(heading) r_ned with a pitch (a literal 0 keeps SPEC's form)."""
+    sym = _is_symbolic(x, bank_rad, alt_m, target_ne_m, pitch_rad)
     cos, sin = (ca.cos, ca.sin) if sym else (np.cos, np.sin)
     d_n = target_ne_m[0] - x[N]
     d_e = target_ne_m[1] - x[E]
@@ -131,9 +136,13 @@ def line_of_sight_body(x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any) -> t
     c_phi, s_phi = cos(bank_rad), sin(bank_rad)
     fwd = c_psi * d_n + s_psi * d_e
     right = -s_psi * d_n + c_psi * d_e
+    down = alt_m
+    if not (isinstance(pitch_rad, (int, float)) and pitch_rad == 0):
+        c_th, s_th = cos(pitch_rad), sin(pitch_rad)
+        fwd, down = c_th * fwd - s_th * alt_m, s_th * fwd + c_th * alt_m
     r_bx = fwd
-    r_by = c_phi * right + s_phi * alt_m
-    r_bz = -s_phi * right + c_phi * alt_m
+    r_by = c_phi * right + s_phi * down
+    r_bz = -s_phi * right + c_phi * down
     return r_bx, r_by, r_bz
 
 
@@ -144,7 +153,7 @@ def target_in_view_cost(x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any, cam
     optimiser uses `target_in_view_surrogate`; every reported figure uses this one.
     """
     sym = _is_symbolic(x, bank_rad, alt_m, target_ne_m)
-    r_bx, r_by, r_bz = line_of_sight_body(x, bank_rad, alt_m, target_ne_m)
+    r_bx, r_by, r_bz = line_of_sight_body(x, bank_rad, alt_m, target_ne_m, camera.pitch_rad)
     if sym:
         safe_z = ca.if_else(r_bz > 0, r_bz, 1.0)
         jx = (2.0 * camera.focal_px * r_bx / (camera.width_px * safe_z)) ** 2
@@ -219,7 +228,7 @@ def target_in_view_surrogate_parts(
     because for |bank| < ~69 deg the lateral ratio there exceeds the image half-height.
     """
     sym = _is_symbolic(x, bank_rad, alt_m, target_ne_m)
-    r_bx, r_by, r_bz = line_of_sight_body(x, bank_rad, alt_m, target_ne_m)
+    r_bx, r_by, r_bz = line_of_sight_body(x, bank_rad, alt_m, target_ne_m, camera.pitch_rad)
     depth2 = r_bz**2 + sur.depth_eps_m2
     jx = (2.0 * camera.focal_px / camera.width_px) ** 2 * r_bx**2 / depth2
     jy = (2.0 * camera.focal_px / camera.height_px) ** 2 * r_by**2 / depth2
@@ -250,9 +259,11 @@ def footprint_ne(x: np.ndarray, bank_rad: float, alt_m: float, camera: Camera) -
     half_y = camera.height_px / (2.0 * camera.focal_px)
     c_psi, s_psi = np.cos(x[PSI]), np.sin(x[PSI])
     c_phi, s_phi = np.cos(bank_rad), np.sin(bank_rad)
-    # body -> NED is the transpose of R_x(phi) R_z(psi)
+    c_th, s_th = np.cos(camera.pitch_rad), np.sin(camera.pitch_rad)
+    # body -> NED is the transpose of R_x(phi) R_y(theta) R_z(psi)
     r_body_to_ned = (
         np.array([[c_psi, s_psi, 0.0], [-s_psi, c_psi, 0.0], [0.0, 0.0, 1.0]]).T
+        @ np.array([[c_th, 0.0, -s_th], [0.0, 1.0, 0.0], [s_th, 0.0, c_th]]).T
         @ np.array([[1.0, 0.0, 0.0], [0.0, c_phi, s_phi], [0.0, -s_phi, c_phi]]).T
     )
     corners = []

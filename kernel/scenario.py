@@ -32,6 +32,8 @@ from kernel.tables import ScenarioError, Table, positive, within
 from kernel.target_filter import FilterSettings
 from kernel.track import TrackPath, load_track
 
+TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
+
 
 @dataclass(frozen=True, kw_only=True)
 class VehicleSpec:
@@ -43,6 +45,9 @@ class VehicleSpec:
     heading_rad: float
     limits: Limits = field(default_factory=Limits)
     camera: Camera = field(default_factory=Camera)
+    # what flies it in the simulator: "kinematic" (SPEC §2) or "jsbsim:<aircraft>", a 6-DOF
+    # JSBSim model under an ArduPlane-like inner loop (sim.jsbsim_airframe)
+    airframe: str = "kinematic"
 
     def initial_state(self) -> np.ndarray:
         return np.array([self.north_m, self.east_m, self.speed_m_s, self.heading_rad])
@@ -68,6 +73,7 @@ class PlannerSettings:
     max_wall_s: float = 1.0
     max_iter: int = 100
     midpoint_speed_limits: bool = False
+    segment_speed_limits: bool = False
     samples_per_segment: int = 2
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
@@ -82,6 +88,7 @@ class Scenario:
     planner: PlannerSettings
     vehicles: tuple[VehicleSpec, ...]
     targets: tuple[TargetSpec, ...]
+    turbulence: str = "none"  # Dryden turbulence for flight-model airframes (TURBULENCE_LEVELS)
     home_lat_deg: float = 40.7934
     home_lon_deg: float = -77.8600
     home_alt_m: float = 350.0
@@ -112,6 +119,7 @@ class Scenario:
             max_iter=p.max_iter,
             max_wall_s=p.max_wall_s,
             midpoint_speed_limits=p.midpoint_speed_limits,
+            segment_speed_limits=p.segment_speed_limits,
             samples_per_segment=p.samples_per_segment,
         )
 
@@ -129,6 +137,9 @@ def _vehicle(t: Table) -> VehicleSpec:
     camera = camera_table(t.table("camera"))
     init = t.table("initial")
     speed_ok = within(limits.speed_min_m_s, limits.speed_max_m_s)
+    airframe = t.text("airframe", "kinematic")
+    if airframe != "kinematic" and not (airframe.startswith("jsbsim:") and airframe[7:].replace("_", "").isalnum()):
+        raise t.error("airframe", f'must be "kinematic" or "jsbsim:<aircraft>" (e.g. "jsbsim:J3Cub"), got {airframe!r}')
     spec = VehicleSpec(
         id=vid,
         alt_m=alt,
@@ -138,6 +149,7 @@ def _vehicle(t: Table) -> VehicleSpec:
         heading_rad=math.radians(init.num("heading_deg", 0.0, within(-360.0, 360.0))),
         limits=limits,
         camera=camera,
+        airframe=airframe,
     )
     init.done()
     t.done()
@@ -177,6 +189,7 @@ def _planner(t: Table, schemes: Sequence[str] | None) -> PlannerSettings:
         max_wall_s=t.num("max_wall_s", d.max_wall_s, within(0.001, 60.0)),
         max_iter=t.integer("max_iter", d.max_iter, 1, 10000),
         midpoint_speed_limits=t.boolean("midpoint_speed_limits", d.midpoint_speed_limits),
+        segment_speed_limits=t.boolean("segment_speed_limits", d.segment_speed_limits),
         samples_per_segment=t.integer("samples_per_segment", d.samples_per_segment, 2, 16),
         weights=weights_table(t.table("weights")),
         surrogate=surrogate_table(t.table("surrogate")),
@@ -200,6 +213,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
     sim.done()
     wind = top.table("wind")
     wind_ne = (wind.num("north_m_s", 0.0), wind.num("east_m_s", 0.0))
+    turbulence = wind.text("turbulence", "none", TURBULENCE_LEVELS)
     wind.done()
     home = top.table("home")
     home_vals = dict(
@@ -233,6 +247,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         duration_s=duration,
         step_s=step,
         wind_ne_m_s=wind_ne,
+        turbulence=turbulence,
         planner=planner,
         vehicles=vehicles,
         targets=targets,

@@ -30,7 +30,8 @@ def limits_table(t: Table) -> Limits:
 
 def camera_table(t: Table) -> Camera:
     d = Camera()
-    cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names()})
+    cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names() if name != "pitch_rad"},
+                 pitch_rad=math.radians(t.num("pitch_deg", 0.0, within(-20.0, 20.0))))
     t.done()
     return cam
 

@@ -121,6 +121,16 @@ def _array(name: str, v: Any, shape: tuple[int | None, ...]) -> np.ndarray:
     return arr
 
 
+def _camera(name: str, v: Any) -> tuple[float, ...]:
+    """Camera.pack(); messages from before the planner's pitch (3 numbers) mean pitch 0."""
+    a = _array(name, v, (None,))
+    if len(a) == Camera.size() - 1:
+        a = np.append(a, 0.0)
+    if len(a) != Camera.size():
+        raise ProtocolError(f"field {name!r} has {len(a)} numbers, expected {Camera.size()}")
+    return tuple(float(x) for x in a)
+
+
 def _pair(name: str, v: Any) -> tuple[float, float]:
     a = _array(name, v, (2,))
     return float(a[0]), float(a[1])
@@ -135,7 +145,7 @@ SCHEMA: dict[str, dict[str, Check]] = {
         "states": lambda n, v: _array(n, v, (None, 4)),
         "controls": lambda n, v: _array(n, v, (None, 2)),
         "wind_ne_m_s": _pair, "alt_m": _float,
-        "camera": lambda n, v: tuple(float(x) for x in _array(n, v, (Camera.size(),))),
+        "camera": lambda n, v: _camera(n, v),
         "fallback": _bool,
     },
     "state": {
@@ -177,7 +187,7 @@ def _semantic(name: str, values: dict[str, Any]) -> None:
             raise ProtocolError("plan arrays disagree on the number of nodes")
         if np.any(np.diff(values["t_nodes_s"]) <= 0):
             raise ProtocolError("plan node times must increase")
-        if values["alt_m"] <= 0 or min(values["camera"]) <= 0:
+        if values["alt_m"] <= 0 or min(values["camera"][:3]) <= 0:
             raise ProtocolError("plan altitude and camera parameters must be positive")
         if np.any(values["states"][:, 2] <= 0):
             raise ProtocolError("plan airspeeds must be positive")

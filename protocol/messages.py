@@ -32,7 +32,7 @@ class PlanMsg:
     controls: np.ndarray  # (n, 2) accel_m_s2, bank_rad
     wind_ne_m_s: tuple[float, float]
     alt_m: float
-    camera: tuple[float, ...]  # Camera.pack(): width_px, height_px, focal_px
+    camera: tuple[float, ...]  # Camera.pack(): width_px, height_px, focal_px, pitch_rad
     fallback: bool = False
     sent_unix_s: float = 0.0  # the sender's wall clock when it published (0: not stamped)
 

@@ -49,6 +49,8 @@ class Autopilot:
         self.forced_roll_rad = 0.0
         self.forced_roll_t_s: float | None = None
         self.climb_rate_m_s = 0.0
+        self.pitch_rad: float | None = None  # a flight model's own pitch and yaw (None: kinematic)
+        self.yaw_rad: float | None = None
         self.bank_clips = 0  # roll commands beyond the bank limit (clipped)
         self.bank_rate_clips = 0  # steps the roll-rate limit held the bank back
 
@@ -92,6 +94,11 @@ class Autopilot:
         self.forced_roll_rad = float(np.clip(roll_rad, -self.limits.bank_max_rad, self.limits.bank_max_rad))
         self.forced_roll_t_s = t_s
         return None
+
+    def sense(self, roll_rad: float, pitch_rad: float, yaw_rad: float, alt_m: float, climb_m_s: float) -> None:
+        """A flight model flies itself: what the autopilot reports is what it senses."""
+        self.bank_rad, self.pitch_rad, self.yaw_rad = roll_rad, pitch_rad, yaw_rad
+        self.alt_m, self.climb_rate_m_s = alt_m, climb_m_s
 
     def roll_override_active(self, t_s: float) -> bool:
         return (self.mode == MODES["GUIDED"] and self.forced_roll_t_s is not None

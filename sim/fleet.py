@@ -17,7 +17,8 @@ import numpy as np
 
 from kernel.plan import Plan
 from kernel.scenario import Scenario
-from sim.world import ControlFn, World
+from sim.inner_loop import Setpoints
+from sim.world import ControlFn, World, plan_setpoints
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,7 +40,10 @@ class Fleet(Protocol):
         """The plans each agent currently flies (the simulator's adopted plans)."""
 
     def controls(self, world: World) -> dict[str, ControlFn]:
-        """Each vehicle's control for the next simulator step."""
+        """Each kinematic vehicle's control for the next simulator step."""
+
+    def setpoints(self, world: World) -> dict[str, Setpoints]:
+        """What each flight-model vehicle's inner loop holds over the next step."""
 
     def start(self, world: World) -> None:
         """The mission starts: first telemetry, now that everyone listens."""
@@ -79,6 +83,10 @@ class DirectFleet:
 
     def controls(self, world: World) -> dict[str, ControlFn]:
         return {vid: (self.plans[vid].control_at if vid in self.plans else _level) for vid in self.team}
+
+    def setpoints(self, world: World) -> dict[str, Setpoints]:
+        return {vid: plan_setpoints(self.plans[vid], world.t_s, world.vehicles[vid].spec.alt_m)
+                for vid in world.flight_models() if vid in self.plans}
 
     def start(self, world: World) -> None:
         pass

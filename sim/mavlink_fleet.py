@@ -18,6 +18,7 @@ from kernel.plan import Plan
 from kernel.scenario import Scenario
 from sim.autopilot import Autopilot, InnerLoop
 from sim.fleet import FleetOptions
+from sim.inner_loop import Setpoints
 from sim.mavlink_endpoint import Home, MavlinkEndpoint
 from sim.mavlink_telemetry import Stamping
 from sim.world import ControlFn, World
@@ -59,12 +60,27 @@ class MavlinkFleet:
 
     def controls(self, world: World) -> dict[str, ControlFn]:
         out: dict[str, ControlFn] = {}
+        models = world.flight_models()
         for vid, ap in self.autopilots.items():  # the autopilot's inner loop, held for one step
-            u = ap.step(world.vehicles[vid].x, world.t_s, self.step_s, world.wind_ne)
-            out[vid] = _held(u)
+            if vid not in models:
+                out[vid] = _held(ap.step(world.vehicles[vid].x, world.t_s, self.step_s, world.wind_ne))
         return out
 
+    def setpoints(self, world: World) -> dict[str, Setpoints]:
+        """A flight model has its own inner loop: the autopilot gives only its navigation
+        (roll command, airspeed target, guided altitude)."""
+        return {vid: Setpoints(self.autopilots[vid].roll_command(world.vehicles[vid].x, world.t_s, world.wind_ne),
+                               self.autopilots[vid].target_speed_m_s, self.autopilots[vid].guided_alt_m)
+                for vid in world.flight_models()}
+
+    def _sense(self, world: World) -> None:
+        """The autopilot reports a flight model's own attitude and height."""
+        for vid in world.flight_models():
+            veh, ap = world.vehicles[vid], self.autopilots[vid]
+            ap.sense(veh.bank_rad, veh.pitch_rad, veh.yaw_rad, veh.alt_m, veh.airframe.climb_m_s)
+
     def start(self, world: World) -> None:
+        self._sense(world)
         for vid, ep in self.endpoints.items():
             ep.next_due_s = {mid: 0.0 for mid in ep.next_due_s}
             ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
@@ -74,6 +90,7 @@ class MavlinkFleet:
         # not waited for again until it catches up (a dead agent costs one timeout).
         # Stamps are each autopilot's own boot time: compare with what it sent.
         slack_ms = round(2.5 * self.step_s * 1000)
+        self._sense(world)
         waiting = []
         for vid, ep in self.endpoints.items():
             before = ep.last_attitude_ms

@@ -124,7 +124,10 @@ class TelemetryBuilding:
             v = max(float(x[V]), 1.0)  # (0 only before the first step)
             yaw_rate = GRAVITY_M_S2 * math.tan(ap.bank_rad) / v
             pitch = math.asin(max(-1.0, min(1.0, climb / v)))  # flight-path angle: no trim angle of attack
-            msg = self.mav.attitude_encode(t_ms, ap.bank_rad, pitch, wrap_pi(x[PSI]), 0.0, 0.0, yaw_rate)
+            if ap.pitch_rad is not None:  # a flight model's own
+                pitch = ap.pitch_rad
+            yaw = x[PSI] if ap.yaw_rad is None else ap.yaw_rad
+            msg = self.mav.attitude_encode(t_ms, ap.bank_rad, pitch, wrap_pi(yaw), 0.0, 0.0, yaw_rate)
         elif mid == M.MAVLINK_MSG_ID_VFR_HUD:
             msg = self.mav.vfr_hud_encode(float(x[V]), math.hypot(vn, ve), round(math.degrees(x[PSI])) % 360, 50,
                                           self.home.alt_m + ap.alt_m, climb)

@@ -6,22 +6,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kernel.attitude_camera import in_view_cost
 from kernel.models import Camera, target_in_view_cost
 
 
 @dataclass(frozen=True)
 class Track:
-    """One vehicle's sampled truth: times (m,), states (4, m), bank (m,)."""
+    """One vehicle's sampled truth: times (m,), states (4, m), bank (m,). A flight-model
+    vehicle also has its attitude (roll, pitch, yaw: (3, m)) and true height (m,); its
+    camera is then seen through them (kernel.attitude_camera)."""
 
     t_s: np.ndarray
     states: np.ndarray
     bank_rad: np.ndarray
     alt_m: float
     camera: Camera
+    attitude: np.ndarray | None = None
+    height_m: np.ndarray | None = None
 
 
 def in_view(track: Track, target_ne: np.ndarray) -> np.ndarray:
     """Boolean (m,): target (2, m) inside the image at each sample (J_tiv < 1)."""
+    if track.attitude is not None and track.height_m is not None:
+        roll, pitch, yaw = track.attitude
+        return in_view_cost(track.states[:2], track.height_m, roll, pitch, yaw, target_ne, track.camera) < 1.0
     return np.asarray(target_in_view_cost(track.states, track.bank_rad, track.alt_m, target_ne, track.camera)) < 1.0
 
 

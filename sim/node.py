@@ -182,7 +182,7 @@ class SimNode:
 
     def _step(self, lockstep: bool) -> None:
         """One simulator step under the fleet's controls, then the fleet reports it."""
-        self.world.step(self.fleet.controls(self.world))
+        self.world.step(self.fleet.controls(self.world), setpoints=self.fleet.setpoints(self.world))
         self.fleet.after_step(self.world, lockstep)
         self.fixes.update(self.world)
 
@@ -223,7 +223,7 @@ class SimNode:
             for _ in range(min(steps_per_cycle, n_steps - step)):
                 self._step(lockstep=True)
                 step += 1
-                rec.sample()
+                rec.sample(self.plans)
             cycle += 1
             if progress:
                 progress(self.world.t_s)
@@ -255,7 +255,7 @@ class SimNode:
                 self._drain(min(remaining, 0.01))
             self._drain(0.0)
             self._step(lockstep=False)
-            rec.sample()
+            rec.sample(self.plans)
             self.publish_world()
             if progress and self.world.t_s - last_progress >= 1.0:
                 progress(self.world.t_s)
@@ -266,7 +266,7 @@ class SimNode:
         self.wait_for_agents()
         start = time.perf_counter()
         rec = Recorder(self.world)
-        rec.sample()
+        rec.sample(self.plans)
         self.fleet.start(self.world)  # the first telemetry, now that bridges listen
         self.fixes.update(self.world)
         if self.cfg.clock == "lockstep":

@@ -7,18 +7,20 @@ distributed launch (which writes it as JSON for the launcher to summarise).
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from kernel.models import Camera
+from kernel.attitude_camera import footprint_centre_ne
+from kernel.models import BANK, PSI, Camera
 from kernel.plan import Plan
 from kernel.scenario import Scenario, parse_scenario
 from kernel.stats import SolveStats
 from sim.metrics import Track
-from sim.world import World
+from sim.world import VehicleTruth, World
 
 
 @dataclass
@@ -38,27 +40,37 @@ class RunRecord:
 
 
 class Recorder:
-    """Samples the world's truth at every simulator step."""
+    """Samples the world's truth at every simulator step, and how far the footprint each
+    vehicle's flown plan predicted was from the one its camera had."""
 
     def __init__(self, world: World) -> None:
         self.world = world
         self.t: list[float] = []
         self.x: dict[str, list[np.ndarray]] = {vid: [] for vid in world.vehicles}
         self.bank: dict[str, list[float]] = {vid: [] for vid in world.vehicles}
+        self.pose: dict[str, list[tuple[float, float, float, float]]] = {vid: [] for vid in world.flight_models()}
+        self.footprint_err: dict[str, list[float]] = {vid: [] for vid in world.vehicles}
         self.tgt: list[np.ndarray] = []
 
-    def sample(self) -> None:
+    def sample(self, plans: Mapping[str, Plan] | None = None) -> None:
         self.t.append(self.world.t_s)
         for vid, veh in self.world.vehicles.items():
             self.x[vid].append(veh.x.copy())
             self.bank[vid].append(veh.bank_rad)
+            if vid in self.pose:
+                self.pose[vid].append((veh.bank_rad, veh.pitch_rad, veh.yaw_rad, veh.alt_m))
+            plan = (plans or {}).get(vid)
+            if plan is not None and plan.start_s <= self.world.t_s <= plan.end_s:
+                self.footprint_err[vid].append(footprint_error_m(plan, self.world.t_s, veh))
         self.tgt.append(np.array(self.world.target_positions()))
 
     def tracks(self) -> dict[str, Track]:
         out = {}
         for vid, veh in self.world.vehicles.items():
+            pose = np.array(self.pose[vid]).T if vid in self.pose else None
             out[vid] = Track(np.array(self.t), np.array(self.x[vid]).T, np.array(self.bank[vid]),
-                             veh.spec.alt_m, veh.spec.camera)
+                             veh.spec.alt_m, veh.spec.camera, attitude=None if pose is None else pose[:3],
+                             height_m=None if pose is None else pose[3])
         return out
 
     def target_ne(self) -> np.ndarray:
@@ -76,7 +88,19 @@ class Recorder:
             wall_s=wall_s,
             limit_violations={vid: v.limit_violations for vid, v in w.vehicles.items()},
             speed_saturations={vid: v.speed_saturations for vid, v in w.vehicles.items()},
+            extra={"footprint_err_m": {vid: [round(e, 3) for e in errs] for vid, errs in self.footprint_err.items()},
+                   "flight_model": {vid: {"airframe": v.spec.airframe, "bank_rate_clips": v.bank_rate_clips}
+                                    for vid, v in w.vehicles.items() if v.airframe is not None}},
         )
+
+
+def footprint_error_m(plan: Plan, t_s: float, veh: VehicleTruth) -> float:
+    """Distance between the footprint centre the plan predicts at t (its roll-and-heading
+    camera at its altitude) and the true one (full attitude, true height)."""
+    x, u = plan.sample(t_s)
+    predicted = footprint_centre_ne(x[:2, 0], plan.alt_m, u[BANK, 0], plan.camera.pitch_rad, x[PSI, 0])
+    true = footprint_centre_ne(veh.x[:2], veh.alt_m, veh.bank_rad, veh.pitch_rad, veh.yaw_rad)
+    return float(np.hypot(*(predicted - true)))
 
 
 
@@ -96,7 +120,9 @@ def record_to_dict(rec: RunRecord) -> dict[str, Any]:
         "scenario": rec.scenario.raw,
         "scheme": rec.scenario.planner.scheme,
         "t_s": rec.t_s.tolist(),
-        "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist()}
+        "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist(),
+                         **({} if tr.attitude is None or tr.height_m is None else
+                            {"attitude_rad": tr.attitude.tolist(), "height_m": tr.height_m.tolist()})}
                    for vid, tr in rec.tracks.items()},
         "target_ne": rec.target_ne.tolist(),
         "first_plans": {vid: _plan_dict(p) for vid, p in rec.first_plans.items()},
@@ -116,7 +142,9 @@ def record_from_dict(d: dict[str, Any], scenario: Scenario) -> RunRecord:
     tracks = {}
     for v in scenario.vehicles:
         tr = d["tracks"][v.id]
-        tracks[v.id] = Track(t, np.array(tr["states"]), np.array(tr["bank_rad"]), v.alt_m, v.camera)
+        pose = ({"attitude": np.array(tr["attitude_rad"]), "height_m": np.array(tr["height_m"])}
+                if "attitude_rad" in tr else {})
+        tracks[v.id] = Track(t, np.array(tr["states"]), np.array(tr["bank_rad"]), v.alt_m, v.camera, **pose)
     stats = {vid: SolveStats(**s) for vid, s in d["stats"].items()}
     for v in scenario.vehicles:
         stats.setdefault(v.id, SolveStats())

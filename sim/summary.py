@@ -39,6 +39,12 @@ def _window(rec: RunRecord, all_views: list[np.ndarray], window: tuple[float, fl
             "coverage_min": min(p["coverage"] for p in per.values()), "targets": per}
 
 
+def _median_p95(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"median": None, "p95": None}
+    return {"median": float(np.median(values)), "p95": float(np.percentile(values, 95))}
+
+
 def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict[str, Any]:
     """The SPEC §7 figures (exact indicator, sampled at the simulator step)."""
     all_views = [view_matrix(rec, j) for j in range(len(rec.scenario.targets))]
@@ -69,10 +75,15 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
             "speed_saturations": rec.speed_saturations.get(vid, 0),
         }
     inner = rec.extra.get("mavlink", {})  # the simulated autopilots' inner loops, when flown through MAVLink
+    flight = rec.extra.get("flight_model", {})  # flight-model airframes: their own inner loop
+    footprint = rec.extra.get("footprint_err_m", {})
     for vid, pv in per_vehicle.items():
+        pv["airframe"] = rec.scenario.vehicle(vid).airframe
         pv["clip_count"] = {"speed": pv["speed_saturations"], "command": pv["limit_violations"],
                             "bank": inner.get(vid, {}).get("bank_clips", 0),
-                            "bank_rate": inner.get(vid, {}).get("bank_rate_clips", 0)}
+                            "bank_rate": inner.get(vid, {}).get("bank_rate_clips", 0)
+                            + flight.get(vid, {}).get("bank_rate_clips", 0)}
+        pv["footprint_err_m"] = _median_p95(footprint.get(vid, []))
     rng_all = [pv["max_range_m"] for pv in per_vehicle.values() if pv["max_range_m"] is not None]
     firsts = [t["first_sight_s"] for t in targets.values() if t["first_sight_s"] is not None]
     out: dict[str, Any] = {
@@ -99,6 +110,9 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
         # commands beyond the bank limit and steps held back by the roll-rate limit
         "clip_count": {k: sum(pv["clip_count"][k] for pv in per_vehicle.values())
                        for k in ("speed", "command", "bank", "bank_rate")},
+        # the planner's predicted footprint centre (roll-and-heading camera, planned height)
+        # against the true one (full attitude, true height), over every vehicle's samples
+        "footprint_err_m": _median_p95([e for errs in footprint.values() for e in errs]),
     }
     if window is not None:
         out["window"] = _window(rec, all_views, window)

@@ -12,7 +12,7 @@ def samples():
     controls = np.column_stack([np.linspace(-1, 1, 11), np.linspace(-0.5, 0.5, 11)])
     return {
         "plan": PlanMsg(sender="uav1", seq=7, t_s=10.0, cycle=5, round=1, t_nodes_s=t, states=states,
-                        controls=controls, wind_ne_m_s=(0.0, 7.717), alt_m=91.44, camera=(2048.0, 1536.0, 2062.2),
+                        controls=controls, wind_ne_m_s=(0.0, 7.717), alt_m=91.44, camera=(2048.0, 1536.0, 2062.2, 0.0),
                         fallback=False),
         "state": StateMsg(sender="sim", seq=3, t_s=12.5, vehicle="uav2", state=np.array([1.0, -2.0, 20.0, 0.5]),
                           bank_rad=-0.2, wind_ne_m_s=(0.0, 0.0)),
