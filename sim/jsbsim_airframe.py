@@ -4,8 +4,14 @@ The aircraft (any model in JSBSim's package data, e.g. `J3Cub`) is trimmed level
 scenario's initial airspeed, heading and altitude, then flown at `rate_hz` under the
 ArduPlane-like inner loop of `sim.inner_loop`, which holds the setpoints the vehicle is
 given (bank, airspeed, altitude: what a MAVLink bridge's roll stream, speed and guided
-point ask for, or what a plan says when flown directly). The atmosphere carries the
-scenario's steady wind and, optionally, Dryden turbulence (JSBSim's MIL-F-8785C model).
+point ask for, or what a plan says when flown directly). Optionally JSBSim's atmosphere
+adds Dryden turbulence (its MIL-F-8785C model).
+
+The scenario's steady, uniform wind is carried by the frame: JSBSim flies in the air mass
+and the air mass drifts over the ground (position = JSBSim's + wind × t). For a uniform
+steady wind that is exact (the aircraft's dynamics depend only on its motion through the
+air), and it keeps JSBSim's trim valid: its trim routine zeroes the atmosphere's wind, and
+its initial conditions with a wind do not start the aircraft in trim.
 
 What the rest of the simulator sees is the planner's state (north, east, true airspeed,
 heading of the air-relative velocity) plus the full attitude and the true height.
@@ -69,8 +75,7 @@ class JsbsimAirframe:
         fdm["ic/psi-true-deg"] = math.degrees(float(x0[3]))
         fdm["ic/vt-kts"] = float(x0[2]) / KT
         fdm["ic/gamma-deg"] = 0.0
-        fdm["atmosphere/wind-north-fps"] = self.wind_ne[0] / FT
-        fdm["atmosphere/wind-east-fps"] = self.wind_ne[1] / FT
+        self.elapsed_s = 0.0
         if turbulence not in TURBULENCE:
             raise AirframeError(f"turbulence must be one of {list(TURBULENCE)}, got {turbulence!r}")
         if turbulence != "none":
@@ -94,13 +99,14 @@ class JsbsimAirframe:
     # -- state ----------------------------------------------------------------------
     def _read(self) -> None:
         f = self.fdm
-        self.north_m, self.east_m = geodetic_to_ned(f["position/lat-geod-deg"], f["position/long-gc-deg"],
-                                                    self.home[0], self.home[1], self.home[2])
+        n, e = geodetic_to_ned(f["position/lat-geod-deg"], f["position/long-gc-deg"], self.home[0], self.home[1],
+                               self.home[2])
+        self.north_m = n + self.wind_ne[0] * self.elapsed_s  # the air mass's drift (see the module note)
+        self.east_m = e + self.wind_ne[1] * self.elapsed_s
         self.alt_m = float(f["position/h-sl-ft"]) * FT - self.home[2]
         self.climb_m_s = -float(f["velocities/v-down-fps"]) * FT
         self.airspeed_m_s = float(f["velocities/vt-fps"]) * FT
-        vn = float(f["velocities/v-north-fps"]) * FT - self.wind_ne[0]
-        ve = float(f["velocities/v-east-fps"]) * FT - self.wind_ne[1]
+        vn, ve = float(f["velocities/v-north-fps"]), float(f["velocities/v-east-fps"])  # through the air mass
         self.air_heading_rad = math.atan2(ve, vn)  # the planner's heading: of the air-relative velocity
         self.attitude = Attitude(float(f["attitude/phi-rad"]), float(f["attitude/theta-rad"]),
                                  float(f["attitude/psi-rad"]))
@@ -130,4 +136,5 @@ class JsbsimAirframe:
             f["fcs/throttle-cmd-norm"] = out.throttle
             if not f.run():
                 raise AirframeError("JSBSim stopped")
+            self.elapsed_s += self.dt
         self._read()

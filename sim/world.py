@@ -43,7 +43,7 @@ class VehicleTruth:
         self.yaw_rad, self.alt_m = float(self.x[PSI]), self.spec.alt_m
 
 
-def plan_setpoints(plan: Plan, t_s: float, alt_m: float, roll_lead_s: float = 0.25,
+def plan_setpoints(plan: Plan, t_s: float, alt_m: float, roll_lead_s: float = 0.5,
                    speed_lead_s: float = 1.0) -> Setpoints:
     """What a plan asks an inner loop to hold at t when flown directly: its bank and its
     speed a little ahead, because the loops lag (the leads of the MAVLink bridge's
