@@ -20,6 +20,7 @@ from agents.objective import target_at, team_stage
 from agents.solver import SolverPair
 from agents.transcription import (
     align_guess,
+    bank_rate_limits,
     cold_guess,
     control_bounds,
     midpoint_speed_limits,
@@ -82,6 +83,11 @@ class CentralPlanner:
             if c.midpoint_speed_limits:
                 mid, lo, hi = midpoint_speed_limits(tr.midpoints, c.limits)
                 rows += mid
+                lbg.append(lo)
+                ubg.append(hi)
+            rate_rows, lo, hi = bank_rate_limits(Us[v], seg, c.limits)
+            if rate_rows:
+                rows += rate_rows
                 lbg.append(lo)
                 ubg.append(hi)
             if c.segment_speed_limits:

@@ -23,6 +23,7 @@ from agents.objective import agent_stage, target_at
 from agents.solver import SolverPair
 from agents.transcription import (
     align_guess,
+    bank_rate_limits,
     cold_guess,
     control_bounds,
     midpoint_speed_limits,
@@ -146,6 +147,10 @@ class Planner:
         if cfg.midpoint_speed_limits:
             mid, lo, hi = midpoint_speed_limits(tr.midpoints, cfg.limits)
             rows += mid
+            self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
+        rate_rows, lo, hi = bank_rate_limits(U, seg, cfg.limits)
+        if rate_rows:
+            rows += rate_rows
             self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
         if cfg.segment_speed_limits:
             seg_rows, lo, hi = segment_speed_limits(ca.horzcat(x0, X_free), U, seg, cfg.limits)

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from kernel.collocation import hermite_eval, midpoint_control, midpoint_slope, midpoint_state
-from kernel.models import ACC, NU, NX, PSI, Limits, V, aircraft_rhs
+from kernel.models import ACC, BANK, NU, NX, PSI, Limits, V, aircraft_rhs
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,16 @@ def segment_speed_limits(X: Any, U: Any, seg: Any, lim: Limits) -> tuple[list[An
     n = X.shape[1] - 1
     rows = [X[V, i] + U[ACC, i] * seg / 2 for i in range(n)]
     return rows, np.full(n, lim.speed_min_m_s), np.full(n, lim.speed_max_m_s)
+
+
+def bank_rate_limits(U: Any, seg: Any, lim: Limits) -> tuple[list[Any], np.ndarray, np.ndarray]:
+    """Constraint rows keeping the bank's change over each segment within the roll rate
+    the airframe has (the bank is linear between nodes); none for an unlimited rate."""
+    if not math.isfinite(lim.bank_rate_max_rad_s):
+        return [], np.zeros(0), np.zeros(0)
+    n = U.shape[1] - 1
+    rows = [(U[BANK, i + 1] - U[BANK, i]) / seg for i in range(n)]
+    return rows, np.full(n, -lim.bank_rate_max_rad_s), np.full(n, lim.bank_rate_max_rad_s)
 
 
 def state_bounds(lim: Limits, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:

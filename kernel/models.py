@@ -69,6 +69,9 @@ class Limits(Packed):
     speed_max_m_s: float = 26.822
     accel_max_m_s2: float = 3.048
     bank_max_rad: float = float(np.deg2rad(30.0))
+    # how fast the airframe can roll; the plan's bank changes no faster between nodes
+    # (inf: the paper's model, bank is a free control)
+    bank_rate_max_rad_s: float = float("inf")
 
 
 @dataclass(frozen=True, kw_only=True)

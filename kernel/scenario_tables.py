@@ -21,6 +21,7 @@ def limits_table(t: Table) -> Limits:
         speed_max_m_s=t.num("speed_max_m_s", d.speed_max_m_s, positive),
         accel_max_m_s2=t.num("accel_max_m_s2", d.accel_max_m_s2, positive),
         bank_max_rad=math.radians(t.num("bank_max_deg", math.degrees(d.bank_max_rad), within(1.0, 60.0))),
+        bank_rate_max_rad_s=math.radians(t.num("bank_rate_max_deg_s", math.inf, positive)),
     )
     t.done()
     if lim.speed_max_m_s <= lim.speed_min_m_s:
