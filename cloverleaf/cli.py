@@ -22,6 +22,7 @@ from cloverleaf.commands import (
     cmd_sim,
     cmd_target,
 )
+from cloverleaf.view_command import add_launch_view_args, add_view_parser
 from coordinator import scheme_names
 from kernel.tables import ScenarioError
 
@@ -133,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--log-dir", metavar="DIR", help="keep each process's JSONL run log here")
     launch.add_argument("--tls", metavar="DIR", help="run the mission over mutual TLS with access control; "
                                                      "certificates are made in DIR if it has none")
+    add_launch_view_args(launch)
     launch.set_defaults(func=cmd_launch)
 
     simp = sub.add_parser("sim", help="the simulator process: truth, states, target fixes; flies the agents' plans")
@@ -173,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "clock waits for it at S")
     simp.add_argument("--event-log", metavar="FILE", help="append one JSON record per event")
     _add_mesh_args(simp)
+    add_launch_view_args(simp)
     simp.set_defaults(func=cmd_sim)
 
     agent = sub.add_parser("agent", help="one aircraft's planner; needs only the scenario file and the mesh")
@@ -234,6 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
                                              "before a flight (or a first launch)")
     prepare.add_argument("scenario", nargs="+", help="scenario TOML file(s)")
     prepare.set_defaults(func=cmd_prepare)
+
+    add_view_parser(sub, _add_mesh_args, _add_time_arg)
 
     certs = sub.add_parser("certs", help="make a test CA and one certificate per process, for --tls")
     certs.add_argument("dir")

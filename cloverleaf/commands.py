@@ -143,6 +143,7 @@ def _floats(text: str | None, what: str, n: int) -> tuple[float, ...]:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     from cloverleaf.processes import serve_sim
+    from cloverleaf.view_command import sim_view_command
     from sim.fixes import FixOptions
     from sim.fleet import FleetOptions
     from sim.mavlink_rover import RoverOptions
@@ -173,7 +174,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
                     ready_timeout_s=args.ready_timeout, wait_for_agents=not args.no_agents,
                     link="mavlink" if (args.mavlink or ports) else "direct", fleet=fleet, fixes=fixes,
                     late=tuple(_late(x) for x in args.late), event_log=args.event_log)
-    return serve_sim(scenario, mesh, cfg, args.record, args.progress, start)
+    view = sim_view_command(args, args.scenario, mesh.mission, mesh.listen, start)
+    return serve_sim(scenario, mesh, cfg, args.record, args.progress, start, view)
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
@@ -249,8 +251,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
                        faults=faults, plan_loss=args.plan_loss, plan_delay_s=args.plan_delay, log_dir=args.log_dir,
-                       tls_dir=args.tls, field=args.field,
-                       target_file=args.target_file)
+                       tls_dir=args.tls, field=args.field, target_file=args.target_file, view=args.view,
+                       view_port=args.view_port, view_wait_s=args.view_wait, record_mcap=args.record_mcap)
     try:
         record, failures = launch(cfg)
     except LaunchError as exc:

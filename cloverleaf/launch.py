@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from cloverleaf.processes import PARENT_ENV
+from cloverleaf.view_command import start_view, view_command
 from coordinator import make_scheme, scheme_names
 from kernel.eventlog import last_record
 from kernel.scenario import load_scenario
@@ -68,6 +69,10 @@ class LaunchConfig:
     tls_dir: str | None = None
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
     target_file: str | None = None  # fixes from `cloverleaf target --file` instead of the simulator
+    view: bool = False  # serve the mission to Foxglove (a `cloverleaf view` process)
+    view_port: int = 8765
+    view_wait_s: float = 0.0  # hold the mission's start this long for a Foxglove client
+    record_mcap: str | None = None
 
 
 class LaunchError(RuntimeError):
@@ -117,7 +122,8 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         from cloverleaf.certs import make_mission_certs
 
         sources = [f"source-{t.id}" for t in scenario.targets] if cfg.field or cfg.target_file else []
-        make_mission_certs(cfg.tls_dir, ["sim", "router", *ids, *sources])
+        viewers = ["viewer"] if cfg.view or cfg.record_mcap else []  # subscribe-only (protocol.zenoh_transport)
+        make_mission_certs(cfg.tls_dir, ["sim", "router", *ids, *sources, *viewers])
     mission = f"{scenario.name}-{os.getpid()}"
     if not NAME_RE.match(mission):
         raise ScenarioError(f"{cfg.scenario}: name {scenario.name!r} cannot name a mission: must be {NAME_RULE}")
@@ -176,6 +182,12 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
                 announced.append(line.strip())
                 log.info("%s", line.strip())
         (logs / "endpoints.txt").write_text("\n".join(announced) + "\n")
+        view_cmd = view_command(base, cfg.scenario, mission, endpoint, start, view=cfg.view, port=cfg.view_port,
+                                wait_s=cfg.view_wait_s, record=cfg.record_mcap, tls=cfg.tls_dir)
+        if view_cmd:  # before the agents: the viewer sees the mission from its first message
+            viewer = start_view(view_cmd, env, 60.0 + cfg.view_wait_s)
+            procs.append(viewer)
+            names[viewer.pid] = "viewer"
         agent_cmds = {}
         for i, v in enumerate(scenario.vehicles):
             cmd = [*base, "agent", "--id", v.id, cfg.scenario, *common, "--connect", endpoint,

@@ -23,6 +23,7 @@ from agents.link import LinkContext, VehicleLink
 from agents.links import open_link
 from agents.node import AgentNode
 from agents.target_source import SourceConfig, TargetSource
+from cloverleaf.live_view import ViewConfig
 from coordinator.assignment import TargetAssigner
 from kernel.clock import format_utc
 from kernel.scenario import Scenario
@@ -84,10 +85,15 @@ def on_shutdown(stop: Callable[[], None]) -> None:
 
 
 def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, progress: bool,
-              mission_start_unix_s: float | None = None) -> int:
+              mission_start_unix_s: float | None = None, view_cmd: list[str] | None = None) -> int:
     transport = ZenohTransport(mesh.settings())
+    viewer = None
     try:
         node = SimNode(scenario, cfg, transport)
+        if view_cmd:  # `sim --view`: the viewer beside it, ready before the agents can start
+            from cloverleaf.view_command import start_view
+
+            viewer = start_view(view_cmd, dict(os.environ), 120.0)
         on_shutdown(node.stop)
         for ep in mesh.listen:
             print(f"listening {ep}", flush=True)
@@ -108,6 +114,9 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
             log.info("wrote run record %s", record_path)
         return 0 if not node.stop_event.is_set() else 130
     finally:
+        if viewer is not None:
+            viewer.terminate()
+            viewer.wait(timeout=30)
         transport.close()
 
 
@@ -145,6 +154,30 @@ def serve_target(cfg: SourceConfig, mesh: MeshOptions) -> int:
         log.info("%s: published %d fixes, dropped %d messages", source.sender, source.published, source.dropped)
         return 0
     finally:
+        transport.close()
+
+
+def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions) -> int:
+    """The read-only viewer on the mesh until the mission's final tick or SIGTERM/SIGINT."""
+    from cloverleaf.live_view import LiveView
+
+    transport = ZenohTransport(mesh.settings())
+    view = None
+    try:
+        view = LiveView(scenario, cfg, transport)
+        on_shutdown(view.stop_event.set)
+        view.subscribe()
+        if view.server is not None:
+            log.info("view: Foxglove WebSocket on ws://%s:%d (Open connection -> Foxglove WebSocket)", cfg.host,
+                     view.server.port)
+        if cfg.wait_client_s > 0 and not view.client.wait(cfg.wait_client_s):
+            log.warning("view: no Foxglove client within %.0f s; the mission starts anyway", cfg.wait_client_s)
+        print("ready", flush=True)
+        view.run()
+        return 0
+    finally:
+        if view is not None:
+            view.close()
         transport.close()
 
 

@@ -9,6 +9,9 @@ plane, which is 2 m above it 5 km out), so the two directions are exact inverses
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
 import pymap3d
 
 EARTH_RADIUS_M = 6_378_137.0
@@ -27,3 +30,12 @@ def geodetic_to_ned(lat_deg: float, lon_deg: float, home_lat_deg: float, home_lo
     """(north, east) in metres of (lat, lon) from home."""
     n, e, _d = pymap3d.geodetic2ned(lat_deg, lon_deg, home_alt_m, home_lat_deg, home_lon_deg, home_alt_m)
     return float(n), float(e)
+
+
+def ned_to_geodetic_arrays(north_m: Any, east_m: Any, home_lat_deg: float, home_lon_deg: float,
+                           home_alt_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """`ned_to_geodetic` for arrays of points (the same surface-height convention)."""
+    n, e = np.asarray(north_m, dtype=float), np.asarray(east_m, dtype=float)
+    down = (n ** 2 + e ** 2) / (2.0 * EARTH_RADIUS_M)
+    lat, lon, _h = pymap3d.ned2geodetic(n, e, down, home_lat_deg, home_lon_deg, home_alt_m)
+    return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)

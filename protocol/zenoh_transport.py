@@ -97,7 +97,7 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     and answer queries only for its own plan key (a late joiner cannot be handed a forged
     plan), and only the simulator may put states, target fixes and ticks — besides a target
     source `source-<id>` on its target's fixes and a detector `detector-<id>` on its
-    detections."""
+    detections; a `viewer` may only read."""
     reading = ["declare_subscriber", "query", "liveliness_token", "declare_liveliness_subscriber",
                "liveliness_query"]
     rules = [
@@ -113,6 +113,10 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     subjects = [{"id": sim, "cert_common_names": [sim]}]
     policies = [{"id": "sim", "rules": ["read", "deliver", "answer-admin", "sim-writes"], "subjects": [sim]}]
     for a in agents:
+        if a == "viewer":  # `cloverleaf view`: subscribe-only, it may put nothing anywhere
+            subjects.append({"id": a, "cert_common_names": [a]})
+            policies.append({"id": a, "rules": ["read", "deliver"], "subjects": [a]})
+            continue
         own = {"source": "target", "detector": "detection"}.get(a.split("-", 1)[0]) if "-" in a else None
         if own:  # a target source (source-<id>) or an image detector (detector-<id>): its target's key only
             subjects.append({"id": a, "cert_common_names": [a]})

@@ -1,8 +1,12 @@
-"""`cloverleaf report`: the paper's figures and a one-page Markdown summary of a run.
+"""`cloverleaf report`: the paper's figures and a one-page summary of a run, and the run
+on a map.
 
 Figures (matplotlib, PNG): paths with camera footprints and the first plan (paper
 Fig. 4–7, 9), controls against time (Fig. 6), each UAV's distance to the target with the
-in-view stretches bold (Fig. 8). The summary page lists the SPEC §7 figures.
+in-view stretches bold (Fig. 8). The summary page lists the SPEC §7 figures, as Markdown
+(`report.md`) and as one self-contained HTML file (`report.html`, `sim.report_html`).
+`tracks.geojson` and `tracks.kml` put paths, first plans, footprints and target tracks on
+a map (`sim.geo_export`).
 """
 
 from __future__ import annotations
@@ -17,9 +21,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from sim.geo_export import run_geojson, write_kml
 from sim.metrics import ranges_m
 from sim.plot import plot_run
 from sim.record import RunRecord, save_record
+from sim.report_html import write_html
 from sim.summary import summarize, view_matrix
 
 
@@ -110,6 +116,11 @@ def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | 
     lines += ["", "## Paths, footprints and the first plan", "", "![paths](paths.png)", "",
               "## Controls", "", "![controls](controls.png)", "",
               "## Distance to the target", "", "![ranges](ranges.png)", ""]
+    lines += ["## On a map", "", "`tracks.geojson` (QGIS, geojson.io; RFC 7946) and `tracks.kml` (Google Earth: "
+              "the time slider replays the run).", ""]
     page = out / "report.md"
     page.write_text("\n".join(lines))
+    (out / "tracks.geojson").write_text(json.dumps(run_geojson(rec)))
+    write_kml(rec, out / "tracks.kml")
+    write_html(page, f"cloverleaf run: {summary['scenario']}")
     return page
