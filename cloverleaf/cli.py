@@ -22,7 +22,8 @@ from cloverleaf.commands import (
     cmd_sim,
     cmd_target,
 )
-from cloverleaf.view_command import add_launch_view_args, add_view_parser
+from cloverleaf.view_command import add_view_parser
+from cloverleaf.view_launch import add_launch_view_args
 from coordinator import scheme_names
 from kernel.tables import ScenarioError
 

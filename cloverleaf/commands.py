@@ -143,7 +143,7 @@ def _floats(text: str | None, what: str, n: int) -> tuple[float, ...]:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     from cloverleaf.processes import serve_sim
-    from cloverleaf.view_command import sim_view_command
+    from cloverleaf.view_launch import sim_view_command
     from sim.fixes import FixOptions
     from sim.fleet import FleetOptions
     from sim.mavlink_rover import RoverOptions

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from cloverleaf.processes import PARENT_ENV
-from cloverleaf.view_command import start_view, view_command
+from cloverleaf.view_launch import start_view, view_command
 from coordinator import make_scheme, scheme_names
 from kernel.eventlog import last_record
 from kernel.scenario import load_scenario

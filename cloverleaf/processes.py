@@ -91,7 +91,7 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
     try:
         node = SimNode(scenario, cfg, transport)
         if view_cmd:  # `sim --view`: the viewer beside it, ready before the agents can start
-            from cloverleaf.view_command import start_view
+            from cloverleaf.view_launch import start_view
 
             viewer = start_view(view_cmd, dict(os.environ), 120.0)
         on_shutdown(node.stop)
