@@ -84,6 +84,7 @@ class AgentNode:
         self.own_plans: dict[tuple[int, int], Plan] = {}
         self.cycle = 0
         self._last_plan_bytes: bytes | None = None
+        self._estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()
         self._last_plan: Plan | None = None  # the plan last published: what this aircraft flies
         # several targets: who watches which (coordinator.assignment), once per cycle
         self.watch = TargetWatch(cfg.vehicle_id, cfg.targets, assigner, self.log) \
@@ -161,7 +162,7 @@ class AgentNode:
 
     def _publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
         msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
-                                fallback=fallback, sent_unix_s=time.time())
+                                fallback=fallback, sent_unix_s=time.time(), estimates=self._estimates)
         data = encode(msg)
         self._last_plan_bytes = data
         self._last_plan = plan
@@ -173,6 +174,7 @@ class AgentNode:
         near = abs(self.state.t_s - t0_s) <= self.cfg.state_tolerance_s
         state = self.state.at(t0_s) if near else self.state
         tracks = self.targets.tracks(t0_s)
+        self._estimates = self.targets.estimates(t0_s)  # published with the plan, for viewers
         pull = self._pull(t0_s, tracks, cycle)
         try:
             plan = self.agent.replan(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), peers, pull)

@@ -54,6 +54,16 @@ class TargetBook:
         """Every target's estimate for planning at t_s, in the mission's order."""
         return [self.filters[t].track(t_s) for t in self.ids if self.filters[t].ready()]
 
+    def estimates(self, t_s: float) -> tuple[tuple[str, tuple[float, float, float, float]], ...]:
+        """Every ready target's estimate at t_s by id: (N, E, vN, vE)."""
+        out = []
+        for t in self.ids:
+            if self.filters[t].ready():
+                tr = self.filters[t].track(t_s)
+                n, e = tr.position_at(t_s)
+                out.append((t, (float(n), float(e), float(tr.vel_ne_m_s[0]), float(tr.vel_ne_m_s[1]))))
+        return tuple(out)
+
     def note(self) -> str:
         return f"target(s) lost: {', '.join(sorted(self.lost))}" if self.lost else ""
 

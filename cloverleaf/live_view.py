@@ -17,12 +17,14 @@ Channels (frame `home`: x east, y north, z up, metres from the scenario's home):
   /<target>/fix          foxglove.LocationFix     the target fixes on the mesh (the simulator's truth
                                                   unless noise is configured)
   /<target>/pose         foxglove.PoseInFrame     the same, in the 3-D scene
+  /<target>/estimate/<vehicle>  foxglove.LocationFix  each agent's estimate its plan was made on
   /view/in_view          JSON                     who sees each target now (exact J_tiv < 1)
   /view/membership       JSON                     agents joining and leaving
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import queue
@@ -103,6 +105,8 @@ class LiveView:
         for t in scenario.targets:
             ch[f"/{t.id}/fix"] = LocationFixChannel(f"/{t.id}/fix")
             ch[f"/{t.id}/pose"] = PoseInFrameChannel(f"/{t.id}/pose")
+            for v in scenario.vehicles:  # what each agent believes (the estimate its plan was made on)
+                ch[f"/{t.id}/estimate/{v.id}"] = LocationFixChannel(f"/{t.id}/estimate/{v.id}")
         ch["/view/in_view"] = foxglove.Channel("/view/in_view", message_encoding="json")
         ch["/view/membership"] = foxglove.Channel("/view/membership", message_encoding="json")
         self.channels = ch
@@ -182,9 +186,12 @@ class LiveView:
         self._log(f"/{vid}/plan", self._line(vid, "plan", pts, False, ts, meta), ns)
         geo = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"vehicle": vid, **meta},
                "geometry": {"type": "LineString", "coordinates": [list(reversed(self._ll(n, e))) for n, e, _ in pts]}}]}
-        import json
-
         self._log(f"/{vid}/map", self.fg.messages.GeoJson(geojson=json.dumps(geo)), ns)
+        for tid, (n, e, _vn, _ve) in msg.estimates:
+            lat, lon = self._ll(n, e)
+            est = self.fg.messages.LocationFix(timestamp=ts, frame_id=FRAME, latitude=lat, longitude=lon,
+                                               altitude=self.scenario.home_alt_m)
+            self._log(f"/{tid}/estimate/{vid}", est, ns)
 
     def on_target(self, msg: TargetMsg) -> None:
         self.fixes[msg.target] = msg

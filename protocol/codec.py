@@ -170,10 +170,22 @@ def _events(name: str, v: Any) -> tuple[tuple[str, bool, float, float], ...]:
     return tuple(out)
 
 
+def _estimates(name: str, v: Any) -> tuple[tuple[str, tuple[float, float, float, float]], ...]:
+    if not isinstance(v, list) or len(v) > 64:
+        raise ProtocolError(f"field {name!r} must be a list of at most 64 [target, [N, E, vN, vE]]")
+    out = []
+    for e in v:
+        if not isinstance(e, list) or len(e) != 2:
+            raise ProtocolError(f"field {name!r}: each estimate is [target, [N, E, vN, vE]]")
+        a = _array(name, e[1], (4,))
+        out.append((_ident(name, e[0]), (float(a[0]), float(a[1]), float(a[2]), float(a[3]))))
+    return tuple(out)
+
+
 HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 # Fields added after version 1 was first published: absent in old messages, so optional.
 OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int},
-                                          "plan": {"sent_unix_s": _float},
+                                          "plan": {"sent_unix_s": _float, "estimates": _estimates},
                                           "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
 
 

@@ -93,6 +93,7 @@ def test_launch_view_serves_foxglove_and_records_mcap(scenario_dir, tmp_path):
         assert counts.get(f"/{vid}/plan", 0) >= 40, counts  # one plan per replan, 50 in 100 s
         assert counts.get(f"/{vid}/footprint", 0) >= 40
     assert counts.get("/tgt1/fix", 0) > 0 and counts.get("/view/in_view", 0) > 0
+    assert counts.get("/tgt1/estimate/uav1", 0) >= 40 and counts.get("/tgt1/estimate/uav2", 0) >= 40
 
     # the mission is the same with the viewer as without (lockstep: identical)
     plain = tmp_path / "plain.json"

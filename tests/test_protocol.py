@@ -43,6 +43,15 @@ def test_golden_files_still_decode(path):
     same(decode(path.read_bytes()), SAMPLES[name])
 
 
+def test_a_plan_carries_the_estimates_it_was_made_on():
+    msg = replace(SAMPLES["plan"], estimates=(("tgt1", (10.0, -5.0, 1.5, 0.0)), ("tgt2", (0.0, 0.0, 0.0, 0.0))))
+    same(decode(encode(msg)), msg)
+    raw = msgpack.unpackb(encode(msg))
+    for bad in ([["tgt1", [1.0, 2.0]]], [["bad key", [0.0, 0.0, 0.0, 0.0]]], "tgt1", [["tgt1", [float("nan")] * 4]]):
+        with pytest.raises(ProtocolError, match="estimates"):
+            decode(msgpack.packb({**raw, "estimates": bad}))
+
+
 def test_golden_files_cover_every_type():
     assert {p.stem.split("_", 1)[1] for p in GOLDEN.glob("v1_*.bin")} == set(SAMPLES)
 
