@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -33,8 +34,9 @@ TURBULENCE = {"none": 0, "light": 1, "moderate": 3, "severe": 5}  # MIL-F-8785C 
 _TURB_WIND_20FT_KT = {"none": 0.0, "light": 15.0, "moderate": 30.0, "severe": 45.0}
 
 
-class AirframeError(RuntimeError):
-    """The flight model could not be set up (unknown aircraft, no trim)."""
+class AirframeError(ValueError):
+    """The flight model could not be set up (unknown aircraft, no trim): a bad scenario,
+    reported as one line by the command line (exit 2)."""
 
 
 @dataclass(frozen=True)
@@ -45,8 +47,6 @@ class Attitude:
 
 
 def available_models() -> list[str]:
-    from pathlib import Path
-
     import jsbsim  # deferred: only flight-model runs need it
 
     root = Path(jsbsim.get_default_root_dir()) / "aircraft"
