@@ -66,14 +66,14 @@ def test_segment_speed_limits_keep_the_flown_speed_in_the_band_between_nodes():
     # but checked everywhere in every segment (the speed a linear acceleration gives).
     slow = [TargetTrack((30.0, 0.0), (9.0, 0.0), 0.0)]
     x0 = np.array([0.0, 0.0, 11.2, 0.0])
-    strict = Planner(PlannerConfig(n_peer_slots=1, segment_speed_limits=True))
+    strict = Planner(PlannerConfig(n_peer_slots=1, segment_speed_limits=True, compiled=False))  # one solve: no C
     res = strict.solve(x0, 0.0, slow, np.zeros(2))
     assert res.success
     t = np.linspace(res.plan.t_s[0], res.plan.t_s[-1], 2001)
     speeds = res.plan.sample(t)[0][2]
     lim = strict.cfg.limits
     assert speeds.min() >= lim.speed_min_m_s - 1e-4 and speeds.max() <= lim.speed_max_m_s + 1e-4
-    loose = Planner(PlannerConfig(n_peer_slots=1)).solve(x0, 0.0, slow, np.zeros(2))
+    loose = Planner(PlannerConfig(n_peer_slots=1, compiled=False)).solve(x0, 0.0, slow, np.zeros(2))
     assert loose.plan.sample(t)[0][2].min() < lim.speed_min_m_s - 0.05  # what the rows exist for
 
 
