@@ -20,8 +20,7 @@ EARTH_RADIUS_M = 6_378_137.0
 def ned_to_geodetic(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float,
                     home_alt_m: float = 0.0) -> tuple[float, float]:
     """(lat, lon) in degrees of a point `north_m`, `east_m` from home."""
-    down = (north_m ** 2 + east_m ** 2) / (2.0 * EARTH_RADIUS_M)  # the surface drops below the tangent plane
-    lat, lon, _h = pymap3d.ned2geodetic(north_m, east_m, down, home_lat_deg, home_lon_deg, home_alt_m)
+    lat, lon = ned_to_geodetic_arrays(north_m, east_m, home_lat_deg, home_lon_deg, home_alt_m)
     return float(lat), float(lon)
 
 
@@ -34,8 +33,8 @@ def geodetic_to_ned(lat_deg: float, lon_deg: float, home_lat_deg: float, home_lo
 
 def ned_to_geodetic_arrays(north_m: Any, east_m: Any, home_lat_deg: float, home_lon_deg: float,
                            home_alt_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """`ned_to_geodetic` for arrays of points (the same surface-height convention)."""
+    """(lat, lon) arrays of points north/east of home, on the ellipsoid surface at the home's height."""
     n, e = np.asarray(north_m, dtype=float), np.asarray(east_m, dtype=float)
-    down = (n ** 2 + e ** 2) / (2.0 * EARTH_RADIUS_M)
+    down = (n ** 2 + e ** 2) / (2.0 * EARTH_RADIUS_M)  # the surface drops below the tangent plane
     lat, lon, _h = pymap3d.ned2geodetic(n, e, down, home_lat_deg, home_lon_deg, home_alt_m)
     return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)

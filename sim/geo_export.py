@@ -20,6 +20,7 @@ import numpy as np
 
 from kernel.geodesy import ned_to_geodetic_arrays
 from kernel.models import footprint_ne
+from sim.plot import mark_indices
 from sim.record import RunRecord
 
 MARK_EVERY_S = 10.0
@@ -37,11 +38,6 @@ def _line(lon: np.ndarray, lat: np.ndarray, alt: np.ndarray | float) -> list[lis
             for a, b, c in zip(lon, lat, alts, strict=True)]
 
 
-def _marks(rec: RunRecord) -> np.ndarray:
-    t = rec.t_s
-    return np.flatnonzero(np.isclose(np.mod(t + 1e-9, MARK_EVERY_S), 0.0, atol=rec.scenario.step_s / 2))
-
-
 def run_geojson(rec: RunRecord) -> dict[str, Any]:
     s, feats = rec.scenario, []
     t = [round(float(x), 3) for x in rec.t_s]
@@ -57,7 +53,7 @@ def run_geojson(rec: RunRecord) -> dict[str, Any]:
                                                             "t_s": [round(float(x), 3) for x in plan.t_s]},
                           "geometry": {"type": "LineString",
                                        "coordinates": _line(lon, lat, s.home_alt_m + plan.alt_m)}})
-        for k in _marks(rec):
+        for k in mark_indices(rec, MARK_EVERY_S):
             fp = footprint_ne(tr.states[:, k], float(tr.bank_rad[k]), tr.alt_m, tr.camera)
             lon, lat = _lonlat(rec, fp[:, 0], fp[:, 1])
             ring = _line(lon, lat, s.home_alt_m)
@@ -95,7 +91,7 @@ def write_kml(rec: RunRecord, path: str | Path) -> None:
         trk = kml.newgxtrack(name=vid, altitudemode=simplekml.AltitudeMode.absolute)
         trk.newwhen(times)
         trk.newgxcoord(list(zip(lon.tolist(), lat.tolist(), (s.home_alt_m + height).tolist(), strict=True)))
-        for k in _marks(rec):
+        for k in mark_indices(rec, MARK_EVERY_S):
             fp = footprint_ne(tr.states[:, k], float(tr.bank_rad[k]), tr.alt_m, tr.camera)
             flon, flat = _lonlat(rec, fp[:, 0], fp[:, 1])
             pol = kml.newpolygon(name=f"{vid} footprint t={rec.t_s[k]:.0f} s",

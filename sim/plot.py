@@ -36,6 +36,11 @@ def _runs(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     return spans
 
 
+def mark_indices(rec: RunRecord, every_s: float = 10.0) -> np.ndarray:
+    """The samples at whole multiples of `every_s`: the figure's marks (and the map's footprints)."""
+    return np.flatnonzero(np.isclose(np.mod(rec.t_s + 1e-9, every_s), 0.0, atol=rec.scenario.step_s / 2))
+
+
 def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
              summary: dict[str, Any] | None = None) -> None:
     fig = plt.figure(figsize=(9, 10))
@@ -43,7 +48,7 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
     several = len(rec.scenario.targets) > 1
     tl = fig.add_axes((0.16, 0.06, 0.79, 0.17) if several else (0.1, 0.06, 0.85, 0.17))
     t = rec.t_s
-    marks = np.flatnonzero(np.isclose(np.mod(t + 1e-9, mark_every_s), 0.0, atol=rec.scenario.step_s / 2))
+    marks = mark_indices(rec, mark_every_s)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for j in range(rec.target_ne.shape[0]):
         tgt = rec.target_ne[j]

@@ -48,9 +48,8 @@ def plan_setpoints(plan: Plan, t_s: float, alt_m: float, roll_lead_s: float = 0.
     """What a plan asks an inner loop to hold at t when flown directly: its bank and its
     speed a little ahead, because the loops lag (the leads of the MAVLink bridge's
     defaults, `agents.config.BridgeConfig`)."""
-    _x, u = plan.sample(t_s + roll_lead_s)
-    x, _u = plan.sample(t_s + speed_lead_s)
-    return Setpoints(float(u[BANK, 0]), float(x[V, 0]), alt_m)
+    x, u = plan.sample(np.array([t_s + roll_lead_s, t_s + speed_lead_s]))  # one evaluation, two instants
+    return Setpoints(float(u[BANK, 0]), float(x[V, 1]), alt_m)
 
 
 def _flight_model(spec: VehicleSpec, scenario: Scenario) -> Any:
