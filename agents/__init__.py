@@ -1,13 +1,13 @@
 """One aircraft's agent: the planner (objective, transcription, solver pair), the central
 baseline, the fallback rules, the vehicle links and the agent process's node."""
 
-from agents.central import CentralPlanner, JointResult
-from agents.config import AgentConfig
-from agents.link import LinkContext, LinkHealth, VehicleLink
-from agents.links import LINKS, open_link
-from agents.node import AgentNode
-from agents.planner import Planner, PlanResult
-from agents.runtime import PlanningAgent, loiter_plan
+from cloverleaf.agents.central import CentralPlanner, JointResult
+from cloverleaf.agents.config import AgentConfig
+from cloverleaf.agents.link import LinkContext, LinkHealth, VehicleLink
+from cloverleaf.agents.links import LINKS, open_link
+from cloverleaf.agents.node import AgentNode
+from cloverleaf.agents.planner import Planner, PlanResult
+from cloverleaf.agents.runtime import PlanningAgent, loiter_plan
 
 __all__ = [
     "LINKS",

@@ -16,9 +16,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from agents.objective import target_at, team_stage
-from agents.solver import SolverPair
-from agents.transcription import (
+from cloverleaf.agents.objective import target_at, team_stage
+from cloverleaf.agents.solver import SolverPair
+from cloverleaf.agents.transcription import (
     align_guess,
     bank_rate_limits,
     cold_guess,
@@ -31,10 +31,10 @@ from agents.transcription import (
     unwrap_heading,
     variables_per_vehicle,
 )
-from kernel.collocation import simpson_weights
-from kernel.config import PlannerConfig
-from kernel.models import NU, NX
-from kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.collocation import simpson_weights
+from cloverleaf.kernel.config import PlannerConfig
+from cloverleaf.kernel.models import NU, NX
+from cloverleaf.kernel.plan import Plan, TargetTrack
 
 
 @dataclass(frozen=True)

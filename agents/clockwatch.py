@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import logging
 
-from kernel.clock import CLOCK_TOLERANCE_S
-from kernel.eventlog import EventLog
+from cloverleaf.kernel.clock import CLOCK_TOLERANCE_S
+from cloverleaf.kernel.eventlog import EventLog
 
 log = logging.getLogger(__name__)
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from kernel.config import Fence, PlannerConfig
-from kernel.target_filter import FilterSettings
+from cloverleaf.kernel.config import Fence, PlannerConfig
+from cloverleaf.kernel.target_filter import FilterSettings
+from cloverleaf.protocol.mavlink.modes import ROLL_LEAD_S, SPEED_LEAD_S
 
 CLOCKS = ("lockstep", "realtime")
 TIME_SOURCES = ("gps", "host")
@@ -54,8 +55,8 @@ class BridgeConfig:
     fence: Fence = field(default_factory=Fence)
     tlog: str | None = None
     telemetry_hz: float = 10.0
-    roll_lead_s: float = 0.5  # command the plan's bank this far ahead: the roll loop lags
-    speed_lead_s: float = 1.0
+    roll_lead_s: float = ROLL_LEAD_S  # command the plan's bank this far ahead: the roll loop lags
+    speed_lead_s: float = SPEED_LEAD_S
     heartbeat_timeout_s: float = 30.0
     speed_min_m_s: float = 11.176  # the plan's cubic may overshoot its node bounds a little
     speed_max_m_s: float = 26.822

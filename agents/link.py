@@ -18,12 +18,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from kernel.config import Fence
-from kernel.models import Limits
-from kernel.plan import Plan, VehicleState
-from kernel.scenario import Scenario
-from protocol.keys import Keys
-from protocol.transport import Transport
+from cloverleaf.kernel.config import Fence
+from cloverleaf.kernel.models import Limits
+from cloverleaf.kernel.plan import Plan, VehicleState
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.transport import Transport
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from agents.link import LinkContext, VehicleLink
-from agents.mavlink_bridge import open_link as open_mavlink
-from agents.mesh_link import open_link as open_mesh
+from cloverleaf.agents.link import LinkContext, VehicleLink
+from cloverleaf.agents.mavlink_bridge import open_link as open_mavlink
+from cloverleaf.agents.mesh_link import open_link as open_mesh
 
 LINKS: dict[str, Callable[[LinkContext], VehicleLink]] = {
     "mesh": open_mesh,

@@ -1,11 +1,9 @@
 """The agent's MAVLink bridge: a companion computer's link to its autopilot.
 
-Connects to one autopilot (any pymavlink connection string: udpin:, udpout:, tcp:,
-/dev/ttyAMA0,921600 …) and behaves as an onboard computer does:
-
-- It speaks as an onboard computer with the vehicle's own system id (`agents.mavlink_conn`;
-  never 255, the ground station's: that would mask a GCS-loss failsafe) and listens only
-  to the configured vehicle (system and component checked; other traffic is counted).
+Connects to one autopilot (any pymavlink connection string) and behaves as an onboard computer:
+- It speaks with the vehicle's own system id (`protocol.mavlink.connection`; never 255, the
+  ground station's: that would mask a GCS-loss failsafe) and listens only to the configured
+  vehicle (system and component checked; other traffic is counted).
 - It never changes the flight mode on its own: only with `engage` does it select GUIDED,
   once, at start. It commands only while the autopilot is in GUIDED; the moment the pilot
   or the ground station selects another mode (heartbeats are asked for at the telemetry
@@ -15,10 +13,9 @@ Connects to one autopilot (any pymavlink connection string: udpin:, udpout:, tcp
 - Time: every stamp is the autopilot's boot clock, mapped to UTC by SYSTEM_TIME (GPS)
   or by the host's clock, then to mission time (`kernel.clock`); no state before that.
   Messages stamped at different instants are paired as `agents.telemetry` says.
-- In GUIDED it holds altitude with DO_REPOSITION, streams the plan's bank with
-  SET_ATTITUDE_TARGET (roll only, type_mask 0xC6) once per ATTITUDE report, and its
-  airspeed with DO_CHANGE_SPEED. `loiter`/`release` stop the roll stream, so GUIDED
-  circles the guided point on its own. Logs name modes, commands and results.
+- In GUIDED it holds altitude with DO_REPOSITION, streams the plan's bank with SET_ATTITUDE_TARGET
+  (roll only, type_mask 0xC6) once per ATTITUDE report, and its airspeed with DO_CHANGE_SPEED.
+  `loiter`/`release` stop the roll stream: GUIDED circles the guided point on its own.
 """
 
 from __future__ import annotations
@@ -31,14 +28,21 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import TIME_SOURCES, BridgeConfig
-from agents.link import LinkContext, LinkHealth
-from agents.mavlink_conn import GUIDED, LinkError, M, MavConnection, enum_name, mode_name
-from agents.telemetry import Attitude, Position, compose
-from kernel.clock import BootClock, MissionClock
-from kernel.models import BANK, V
-from kernel.plan import Plan, VehicleState
-from kernel.units import cm_s_to_m_s, global_e7_to_ned, ned_to_global_e7, roll_to_quaternion, wind_from_mavlink
+from cloverleaf.agents.config import TIME_SOURCES, BridgeConfig
+from cloverleaf.agents.link import LinkContext, LinkHealth
+from cloverleaf.agents.telemetry import Attitude, Position, compose
+from cloverleaf.kernel.clock import BootClock, MissionClock
+from cloverleaf.kernel.models import BANK, V
+from cloverleaf.kernel.plan import Plan, VehicleState
+from cloverleaf.protocol.mavlink.connection import LinkError, M, MavConnection, enum_name
+from cloverleaf.protocol.mavlink.modes import GUIDED, mode_name
+from cloverleaf.protocol.mavlink.units import (
+    cm_s_to_m_s,
+    global_e7_to_ned,
+    ned_to_global_e7,
+    roll_to_quaternion,
+    wind_from_mavlink,
+)
 
 log = logging.getLogger(__name__)
 

@@ -5,10 +5,10 @@ every plan it flies, the safe loiter's steady turn included."""
 
 from __future__ import annotations
 
-from agents.link import LinkContext, LinkHealth
-from kernel.plan import Plan, VehicleState
-from protocol.inbox import Inbox
-from protocol.messages import Message, StateMsg
+from cloverleaf.agents.link import LinkContext, LinkHealth
+from cloverleaf.kernel.plan import Plan, VehicleState
+from cloverleaf.protocol.inbox import Inbox
+from cloverleaf.protocol.messages import Message, StateMsg
 
 
 class MeshLink:

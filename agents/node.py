@@ -23,24 +23,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.clockwatch import ClockWatch
-from agents.config import AgentConfig
-from agents.faults import PlanFaults
-from agents.link import VehicleLink
-from agents.peers import PeerBook
-from agents.pilot import PilotWatch
-from agents.runtime import PlanningAgent
-from agents.targets import TargetBook
-from agents.watch import TargetWatch
-from coordinator import Scheme, make_scheme
-from coordinator.assignment import TargetAssigner
-from kernel.eventlog import EventLog
-from kernel.plan import Plan, TargetTrack, VehicleState
-from protocol.codec import encode
-from protocol.inbox import Inbox
-from protocol.keys import Keys
-from protocol.messages import Message, PlanMsg, StatusMsg, TargetMsg, TickMsg
-from protocol.transport import Transport
+from cloverleaf.agents.clockwatch import ClockWatch
+from cloverleaf.agents.config import AgentConfig
+from cloverleaf.agents.faults import PlanFaults
+from cloverleaf.agents.link import VehicleLink
+from cloverleaf.agents.peers import PeerBook
+from cloverleaf.agents.pilot import PilotWatch
+from cloverleaf.agents.runtime import PlanningAgent
+from cloverleaf.agents.targets import TargetBook
+from cloverleaf.agents.watch import TargetWatch
+from cloverleaf.coordinator import Scheme, make_scheme
+from cloverleaf.coordinator.assignment import TargetAssigner
+from cloverleaf.kernel.eventlog import EventLog
+from cloverleaf.kernel.plan import Plan, TargetTrack, VehicleState
+from cloverleaf.protocol.codec import encode
+from cloverleaf.protocol.inbox import Inbox
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import Message, PlanMsg, StatusMsg, TargetMsg, TickMsg
+from cloverleaf.protocol.transport import Transport
 
 log = logging.getLogger(__name__)
 

@@ -19,8 +19,8 @@ from typing import Any
 
 import casadi as ca
 
-from kernel.config import Weights
-from kernel.models import ACC, BANK, Camera, Surrogate, smooth_min, target_in_view_surrogate_parts
+from cloverleaf.kernel.config import Weights
+from cloverleaf.kernel.models import ACC, BANK, Camera, Surrogate, smooth_min, target_in_view_surrogate_parts
 
 
 def in_view_indicator(j: Any) -> Any:

@@ -7,8 +7,8 @@ import logging
 import time
 from collections import deque
 
-from kernel.plan import Plan
-from protocol.messages import PlanMsg
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.protocol.messages import PlanMsg
 
 log = logging.getLogger(__name__)
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import logging
 
-from agents.link import LinkHealth
-from kernel.eventlog import EventLog
+from cloverleaf.agents.link import LinkHealth
+from cloverleaf.kernel.eventlog import EventLog
 
 log = logging.getLogger(__name__)
 

@@ -19,9 +19,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from agents.objective import agent_stage, target_at
-from agents.solver import SolverPair
-from agents.transcription import (
+from cloverleaf.agents.objective import agent_stage, target_at
+from cloverleaf.agents.solver import SolverPair
+from cloverleaf.agents.transcription import (
     align_guess,
     bank_rate_limits,
     cold_guess,
@@ -33,10 +33,10 @@ from agents.transcription import (
     unpack,
     unwrap_heading,
 )
-from kernel.collocation import simpson_weights
-from kernel.config import PlannerConfig, Weights
-from kernel.models import NU, NX, Camera, Surrogate, smooth_min
-from kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.collocation import simpson_weights
+from cloverleaf.kernel.config import PlannerConfig, Weights
+from cloverleaf.kernel.models import NU, NX, Camera, Surrogate, smooth_min
+from cloverleaf.kernel.plan import Plan, TargetTrack
 
 log = logging.getLogger(__name__)
 

@@ -11,11 +11,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.planner import Planner, PlanResult
-from kernel.config import PlannerConfig
-from kernel.models import V, rk4_step
-from kernel.plan import Plan, TargetTrack
-from kernel.stats import SolveStats
+from cloverleaf.agents.planner import Planner, PlanResult
+from cloverleaf.kernel.config import PlannerConfig
+from cloverleaf.kernel.models import V, rk4_step
+from cloverleaf.kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.stats import SolveStats
 
 log = logging.getLogger(__name__)
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import casadi as ca
 
-from agents.codegen import compiled_solver
+from cloverleaf.agents.codegen import compiled_solver
 
 COLD_MAX_ITER = 500  # a cold start is far from the answer: it may take more iterations than a replan
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from kernel.eventlog import EventLog
-from kernel.plan import TargetTrack
-from kernel.target_filter import FilterSettings, Fix, TargetFilter
+from cloverleaf.kernel.eventlog import EventLog
+from cloverleaf.kernel.plan import TargetTrack
+from cloverleaf.kernel.target_filter import FilterSettings, Fix, TargetFilter
 
 log = logging.getLogger(__name__)
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kernel.plan import VehicleState
+from cloverleaf.kernel.plan import VehicleState
 
 MAX_PAIR_GAP_S = 0.5  # a position older than this next to an attitude is not paired
 

@@ -16,8 +16,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from kernel.collocation import hermite_eval, midpoint_control, midpoint_slope, midpoint_state
-from kernel.models import ACC, BANK, NU, NX, PSI, Limits, V, aircraft_rhs
+from cloverleaf.kernel.collocation import hermite_eval, midpoint_control, midpoint_slope, midpoint_state
+from cloverleaf.kernel.models import ACC, BANK, NU, NX, PSI, Limits, V, aircraft_rhs
 
 
 @dataclass(frozen=True)

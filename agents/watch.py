@@ -7,9 +7,9 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, Sequence
 
-from coordinator.assignment import TargetAssigner, pull_weights
-from kernel.eventlog import EventLog
-from kernel.plan import Plan, TargetTrack
+from cloverleaf.coordinator.assignment import TargetAssigner, pull_weights
+from cloverleaf.kernel.eventlog import EventLog
+from cloverleaf.kernel.plan import Plan, TargetTrack
 
 log = logging.getLogger(__name__)
 

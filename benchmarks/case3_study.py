@@ -23,11 +23,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from agents.runtime import PlanningAgent  # noqa: E402
+from cloverleaf.agents.runtime import PlanningAgent  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
-from kernel.models import BANK, rk4_step, target_in_view_cost  # noqa: E402
-from kernel.plan import Plan  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
+from cloverleaf.kernel.models import BANK, rk4_step, target_in_view_cost  # noqa: E402
+from cloverleaf.kernel.plan import Plan  # noqa: E402
+from cloverleaf.kernel.scenario import load_scenario  # noqa: E402
 
 
 class RecordingAgent(PlanningAgent):

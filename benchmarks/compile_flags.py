@@ -24,11 +24,11 @@ import os  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from agents import codegen  # noqa: E402
-from agents.planner import Planner  # noqa: E402
+from cloverleaf.agents import codegen  # noqa: E402
+from cloverleaf.agents.planner import Planner  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
-from sim.summary import summarize  # noqa: E402
+from cloverleaf.kernel.scenario import load_scenario  # noqa: E402
+from cloverleaf.sim.reporting.summary import summarize  # noqa: E402
 
 
 def measure(level: str, scenario_path: str) -> dict:

@@ -38,11 +38,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cloverleaf.closed_loop import run_closed_loop
-from coordinator.assignment import intercept_time_s
-from kernel.models import Limits
-from kernel.plan import TargetTrack
-from kernel.scenario import parse_scenario
-from sim.summary import summarize
+from cloverleaf.coordinator.assignment import intercept_time_s
+from cloverleaf.kernel.models import Limits
+from cloverleaf.kernel.plan import TargetTrack
+from cloverleaf.kernel.scenario import parse_scenario
+from cloverleaf.sim.reporting.summary import summarize
 
 KNOT_M_S = 0.514444
 FAMILIES = "ABCDE"

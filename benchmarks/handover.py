@@ -21,8 +21,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cloverleaf.closed_loop import run_closed_loop
-from kernel.scenario import load_scenario
-from sim.summary import summarize
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.sim.reporting.summary import summarize
 
 KNOT_M_S = 0.514444
 COMPASS = {"N": 0, "NE": 45, "E": 90, "SE": 135, "S": 180, "SW": 225, "W": 270, "NW": 315}

@@ -29,7 +29,7 @@ from cloverleaf.launch import free_port  # noqa: E402
 
 
 def sample_plan(sender: str, seq: int, t_s: float):
-    from protocol.messages import PlanMsg
+    from cloverleaf.protocol.messages import PlanMsg
 
     n = 11
     t = t_s + np.linspace(0, 20, n)
@@ -42,9 +42,9 @@ def worker(args: argparse.Namespace) -> int:
     """One publisher/receiver; prints its latencies (ms) as JSON on stdout."""
     import queue
 
-    from protocol.codec import decode, encode
-    from protocol.keys import Keys
-    from protocol.zenoh_transport import ZenohSettings, ZenohTransport
+    from cloverleaf.protocol.codec import decode, encode
+    from cloverleaf.protocol.keys import Keys
+    from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport
 
     keys = Keys("bench")
     inbox: queue.Queue = queue.Queue()
@@ -128,7 +128,7 @@ def main() -> int:
     if args.worker:
         return worker(args)
 
-    from protocol.codec import encode
+    from cloverleaf.protocol.codec import encode
 
     plan_bytes = len(encode(sample_plan("uav1", 1, 0.0)))
     rows = [latency(int(n), args.count) for n in args.agents.split(",")]

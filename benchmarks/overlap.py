@@ -24,8 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
-from kernel.scenario import Scenario, load_scenario  # noqa: E402
-from sim.summary import summarize  # noqa: E402
+from cloverleaf.kernel.scenario import Scenario, load_scenario  # noqa: E402
+from cloverleaf.sim.reporting.summary import summarize  # noqa: E402
 
 ANGLES_DEG = (0, 20, 45, 70, 100, 140, 200, 260)
 FLOOR_COVERAGE, CEILING_OVERLAP = 0.99, 0.10  # issue 6's figures for three or more UAVs

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from agents.runtime import PlanningAgent
+from cloverleaf.agents.runtime import PlanningAgent
 
 
 class RecordingAgent(PlanningAgent):

@@ -31,10 +31,10 @@ sys.path.insert(0, str(ROOT))
 
 from recording import RecordingAgent  # noqa: E402  (benchmarks/recording.py)
 
-from agents.planner import Planner  # noqa: E402
+from cloverleaf.agents.planner import Planner  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
-from sim.summary import summarize  # noqa: E402
+from cloverleaf.kernel.scenario import load_scenario  # noqa: E402
+from cloverleaf.sim.reporting.summary import summarize  # noqa: E402
 
 SCENARIOS = {1: "case2", 2: "case4", 4: "four_uav", 8: "eight_uav"}
 

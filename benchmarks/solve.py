@@ -31,9 +31,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from recording import RecordingAgent  # noqa: E402  (benchmarks/recording.py)
 
-from agents.planner import Planner  # noqa: E402
+from cloverleaf.agents.planner import Planner  # noqa: E402
 from cloverleaf.closed_loop import run_closed_loop  # noqa: E402
-from kernel.scenario import load_scenario  # noqa: E402
+from cloverleaf.kernel.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

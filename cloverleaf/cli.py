@@ -22,10 +22,10 @@ from cloverleaf.commands import (
     cmd_sim,
     cmd_target,
 )
+from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.tables import ScenarioError
 from cloverleaf.view_command import add_view_parser
 from cloverleaf.view_launch import add_launch_view_args
-from coordinator import scheme_names
-from kernel.tables import ScenarioError
 
 log = logging.getLogger("cloverleaf")
 

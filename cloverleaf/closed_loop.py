@@ -12,15 +12,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from agents.central import CentralPlanner
-from agents.runtime import PlanningAgent
-from coordinator import make_scheme
-from coordinator.assignment import pull_weights, team_assigner
-from kernel.plan import Plan, TargetTrack
-from kernel.scenario import Scenario
-from kernel.stats import SolveStats
-from sim.record import Recorder, RunRecord
-from sim.world import World, plan_setpoints
+from cloverleaf.agents.central import CentralPlanner
+from cloverleaf.agents.runtime import PlanningAgent
+from cloverleaf.coordinator import make_scheme
+from cloverleaf.coordinator.assignment import pull_weights, team_assigner
+from cloverleaf.kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.sim.reporting.record import Recorder, RunRecord
+from cloverleaf.sim.truth.world import World, plan_setpoints
 
 Progress = Callable[[float], None]
 

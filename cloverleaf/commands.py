@@ -14,10 +14,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 from cloverleaf.text import format_summary, membership_summary
-from coordinator import scheme_names
-from kernel.scenario import load_scenario
-from kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 
 log = logging.getLogger("cloverleaf")
 
@@ -26,7 +26,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from cloverleaf.closed_loop import run_closed_loop
-    from sim.summary import summarize
+    from cloverleaf.sim.reporting.summary import summarize
 
     scenario = load_scenario(args.scenario, scheme_names())
     if args.scheme:
@@ -43,7 +43,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
     print(format_summary(summary))
     if getattr(args, "report", None):
-        from sim.report import write_report
+        from cloverleaf.sim.reporting.report import write_report
 
         page = write_report(record, args.report, summary)
         log.info("wrote report %s", page)
@@ -51,16 +51,16 @@ def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
         log.info("wrote %s", args.json)
     if args.plot:
-        from sim.plot import plot_run
+        from cloverleaf.sim.reporting.plot import plot_run
 
         plot_run(record, args.plot, summary=summary)
         log.info("wrote %s", args.plot)
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from sim.record import load_record
-    from sim.report import write_report
-    from sim.summary import summarize
+    from cloverleaf.sim.reporting.record import load_record
+    from cloverleaf.sim.reporting.report import write_report
+    from cloverleaf.sim.reporting.summary import summarize
 
     path = Path(args.run)
     if path.is_dir():
@@ -117,7 +117,7 @@ def _start(args: argparse.Namespace, scenario: Any, default_now: bool = False) -
     (for the simulator) now, whole seconds."""
     import time
 
-    from kernel.clock import parse_utc
+    from cloverleaf.kernel.clock import parse_utc
 
     if getattr(args, "mission_start", None):
         try:
@@ -143,11 +143,11 @@ def _floats(text: str | None, what: str, n: int) -> tuple[float, ...]:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     from cloverleaf.processes import serve_sim
+    from cloverleaf.sim.ardupilot.rover import RoverOptions
+    from cloverleaf.sim.fleet import FleetOptions
+    from cloverleaf.sim.node import SimConfig
+    from cloverleaf.sim.truth.fixes import FixOptions
     from cloverleaf.view_launch import sim_view_command
-    from sim.fixes import FixOptions
-    from sim.fleet import FleetOptions
-    from sim.mavlink_rover import RoverOptions
-    from sim.node import SimConfig
 
     scenario = load_scenario(args.scenario, scheme_names())
     if args.scheme:
@@ -179,12 +179,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
-    from agents.config import AgentConfig
-    from agents.link import LinkContext
+    from cloverleaf.agents.config import AgentConfig
+    from cloverleaf.agents.link import LinkContext
+    from cloverleaf.coordinator.assignment import team_assigner
     from cloverleaf.processes import serve_agent
-    from coordinator.assignment import team_assigner
-    from protocol.keys import Keys
-    from protocol.transport import Transport
+    from cloverleaf.protocol.keys import Keys
+    from cloverleaf.protocol.transport import Transport
 
     scenario = load_scenario(args.scenario, scheme_names())
     if args.scheme:
@@ -214,8 +214,8 @@ def cmd_agent(args: argparse.Namespace) -> int:
 
 
 def cmd_target(args: argparse.Namespace) -> int:
-    from agents.target_source import SourceConfig
     from cloverleaf.processes import serve_target
+    from cloverleaf.target_source import SourceConfig
 
     scenario = load_scenario(args.scenario, scheme_names())
     ids = [t.id for t in scenario.targets]
@@ -245,7 +245,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def cmd_launch(args: argparse.Namespace) -> int:
     from cloverleaf.launch import Fault, LaunchConfig, LaunchError, launch
-    from sim.summary import summarize
+    from cloverleaf.sim.reporting.summary import summarize
 
     faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
@@ -278,7 +278,7 @@ def cmd_prepare(args: argparse.Namespace) -> int:
     each distinct problem structure compiles once, and later processes load it at once."""
     import time
 
-    from agents.planner import Planner
+    from cloverleaf.agents.planner import Planner
 
     for path in args.scenario:
         scenario = load_scenario(path, scheme_names())

@@ -23,12 +23,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cloverleaf.coordinator import make_scheme, scheme_names
+from cloverleaf.kernel.eventlog import last_record
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 from cloverleaf.processes import PARENT_ENV
 from cloverleaf.view_launch import start_view, view_command
-from coordinator import make_scheme, scheme_names
-from kernel.eventlog import last_record
-from kernel.scenario import load_scenario
-from kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +103,7 @@ def _stop_all(procs: list[subprocess.Popen[Any]], grace_s: float) -> None:
 def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict[str, Any]]:
     """Run the mission; returns (RunRecord, failures) where failures names any child that
     exited badly. Raises LaunchError if no record could be produced."""
-    from sim.record import load_record
+    from cloverleaf.sim.reporting.record import load_record
 
     scenario = load_scenario(cfg.scenario, scheme_names())  # a bad file stops us before any process starts
     if cfg.scheme:

@@ -35,14 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from kernel.geodesy import ned_to_geodetic
-from kernel.models import PSI, footprint_ne, target_in_view_cost
-from kernel.plan import Plan
-from kernel.scenario import Scenario
-from protocol.codec import ProtocolError, decode
-from protocol.keys import Keys
-from protocol.messages import PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
-from protocol.transport import Transport
+from cloverleaf.kernel.geodesy import ned_to_geodetic
+from cloverleaf.kernel.models import PSI, footprint_ne, target_in_view_cost
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.protocol.codec import ProtocolError, decode
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from cloverleaf.protocol.transport import Transport
 
 log = logging.getLogger(__name__)
 

@@ -18,20 +18,20 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from agents.config import AgentConfig
-from agents.link import LinkContext, VehicleLink
-from agents.links import open_link
-from agents.node import AgentNode
-from agents.target_source import SourceConfig, TargetSource
+from cloverleaf.agents.config import AgentConfig
+from cloverleaf.agents.link import LinkContext, VehicleLink
+from cloverleaf.agents.links import open_link
+from cloverleaf.agents.node import AgentNode
+from cloverleaf.coordinator.assignment import TargetAssigner
+from cloverleaf.kernel.clock import format_utc
+from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.live_view import ViewConfig
-from coordinator.assignment import TargetAssigner
-from kernel.clock import format_utc
-from kernel.scenario import Scenario
-from protocol.transport import Transport
-from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
-from sim.node import SimConfig, SimNode
-from sim.record import save_record
-from sim.status import AgentsNotReady
+from cloverleaf.protocol.transport import Transport
+from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
+from cloverleaf.sim.node import SimConfig, SimNode
+from cloverleaf.sim.reporting.record import save_record
+from cloverleaf.sim.status import AgentsNotReady
+from cloverleaf.target_source import SourceConfig, TargetSource
 
 log = logging.getLogger(__name__)
 

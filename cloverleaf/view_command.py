@@ -29,10 +29,10 @@ def add_view_parser(sub: Any, add_mesh_args: Any, add_time_arg: Any) -> None:
 
 def cmd_view(args: argparse.Namespace) -> int:
     from cloverleaf.commands import _default_endpoint, _mesh, _start
+    from cloverleaf.coordinator import scheme_names
+    from cloverleaf.kernel.scenario import load_scenario
     from cloverleaf.live_view import ViewConfig
     from cloverleaf.processes import serve_view
-    from coordinator import scheme_names
-    from kernel.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, scheme_names())
     mesh = _mesh(args, scenario.name, "client", "viewer")

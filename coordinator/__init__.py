@@ -1,6 +1,6 @@
 """Team coordination schemes (SPEC §6): one object per scheme, one registry."""
 
-from coordinator.registry import make_scheme, scheme_names
-from coordinator.scheme import Round, Scheme
+from cloverleaf.coordinator.registry import make_scheme, scheme_names
+from cloverleaf.coordinator.scheme import Round, Scheme
 
 __all__ = ["Round", "Scheme", "make_scheme", "scheme_names"]

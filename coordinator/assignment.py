@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from kernel.plan import Plan, TargetTrack
-from kernel.scenario import Scenario
+from cloverleaf.kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.scenario import Scenario
 
 UNREACHABLE_S = 1e6  # a target faster than the aircraft: reachable only in the cost's sense
 # What a second of flying is worth against coverage: one more tenth of a mission watched

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from coordinator.scheme import Round, Scheme, Solve
-from kernel.plan import Plan
+from cloverleaf.coordinator.scheme import Round, Scheme, Solve
+from cloverleaf.kernel.plan import Plan
 
 
 class Central(Scheme):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from coordinator.scheme import Round, Scheme
+from cloverleaf.coordinator.scheme import Round, Scheme
 
 
 def consensus_updates(round_index: int, position: int) -> bool:

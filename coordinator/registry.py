@@ -8,13 +8,13 @@ import pkgutil
 from functools import cache
 from pathlib import Path
 
-from coordinator.scheme import Scheme
+from cloverleaf.coordinator.scheme import Scheme
 
 
 @cache
 def _schemes() -> dict[str, type[Scheme]]:
     for info in pkgutil.iter_modules([str(Path(__file__).parent)]):
-        importlib.import_module(f"coordinator.{info.name}")
+        importlib.import_module(f"{__package__}.{info.name}")
     found: dict[str, type[Scheme]] = {}
     stack = list(Scheme.__subclasses__())
     while stack:

@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
-from kernel.plan import Plan
+from cloverleaf.kernel.plan import Plan
 
 Solve = Callable[[str, Sequence[Plan]], Plan]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from coordinator.scheme import Round, Scheme
+from cloverleaf.coordinator.scheme import Round, Scheme
 
 
 class Sequential(Scheme):

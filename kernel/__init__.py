@@ -2,13 +2,13 @@
 configuration and scenario types, MAVLink units, the event log. No other layer's code,
 no network; everything above builds on it."""
 
-from kernel.config import PlannerConfig, Weights
-from kernel.eventlog import EventLog
-from kernel.models import Camera, Limits, Packed, Surrogate
-from kernel.plan import Plan, TargetTrack, VehicleState
-from kernel.scenario import PlannerSettings, Scenario, TargetSpec, VehicleSpec, load_scenario, parse_scenario
-from kernel.stats import SolveStats
-from kernel.tables import ScenarioError
+from cloverleaf.kernel.config import PlannerConfig, Weights
+from cloverleaf.kernel.eventlog import EventLog
+from cloverleaf.kernel.models import Camera, Limits, Packed, Surrogate
+from cloverleaf.kernel.plan import Plan, TargetTrack, VehicleState
+from cloverleaf.kernel.scenario import PlannerSettings, Scenario, TargetSpec, VehicleSpec, load_scenario, parse_scenario
+from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.kernel.tables import ScenarioError
 
 __all__ = [
     "Camera", "EventLog", "Limits", "Packed", "Plan", "PlannerConfig", "PlannerSettings", "Scenario", "ScenarioError",

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from kernel.models import Camera
+from cloverleaf.kernel.models import Camera
 
 
 def body_line_of_sight(pos_ne: Any, alt_m: Any, roll: Any, pitch: Any, yaw: Any,

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from kernel.models import Camera, Limits, Packed, Surrogate
+from cloverleaf.kernel.models import Camera, Limits, Packed, Surrogate
 
 
 @dataclass(frozen=True, kw_only=True)

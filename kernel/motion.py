@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from kernel.track import TrackPath
+from cloverleaf.kernel.track import TrackPath
 
 
 def constant_turn(n0: float, e0: float, vn: float, ve: float, turn_rate_rad_s: float, duration_s: float,

@@ -12,8 +12,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kernel.collocation import hermite_eval
-from kernel.models import BANK, GRAVITY_M_S2, NU, NX, PSI, Camera, Surrogate, aircraft_rhs, target_in_view_surrogate
+from cloverleaf.kernel.collocation import hermite_eval
+from cloverleaf.kernel.models import (
+    BANK,
+    GRAVITY_M_S2,
+    NU,
+    NX,
+    PSI,
+    Camera,
+    Surrogate,
+    aircraft_rhs,
+    target_in_view_surrogate,
+)
 
 
 @dataclass(frozen=True)

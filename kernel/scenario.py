@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from kernel.clock import MissionClock, parse_utc
-from kernel.config import Fence, PlannerConfig, Weights
-from kernel.models import Camera, Limits, Surrogate
-from kernel.scenario_tables import (
+from cloverleaf.kernel.clock import MissionClock, parse_utc
+from cloverleaf.kernel.config import Fence, PlannerConfig, Weights
+from cloverleaf.kernel.models import Camera, Limits, Surrogate
+from cloverleaf.kernel.scenario_tables import (
     camera_table,
     fence_table,
     filter_table,
@@ -28,9 +28,9 @@ from kernel.scenario_tables import (
     surrogate_table,
     weights_table,
 )
-from kernel.tables import ScenarioError, Table, positive, within
-from kernel.target_filter import FilterSettings
-from kernel.track import TrackPath, load_track
+from cloverleaf.kernel.tables import ScenarioError, Table, positive, within
+from cloverleaf.kernel.target_filter import FilterSettings
+from cloverleaf.kernel.track import TrackPath, load_track
 
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
 
@@ -46,7 +46,7 @@ class VehicleSpec:
     limits: Limits = field(default_factory=Limits)
     camera: Camera = field(default_factory=Camera)
     # what flies it in the simulator: "kinematic" (SPEC §2) or "jsbsim:<aircraft>", a 6-DOF
-    # JSBSim model under an ArduPlane-like inner loop (sim.jsbsim_airframe)
+    # JSBSim model under an ArduPlane-like inner loop (sim.truth.jsbsim_airframe)
     airframe: str = "kinematic"
 
     def initial_state(self) -> np.ndarray:

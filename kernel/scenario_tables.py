@@ -6,12 +6,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from kernel.config import Fence, Weights
-from kernel.models import Camera, Limits, Surrogate
-from kernel.motion import constant_turn, stop_and_go, waypoints
-from kernel.tables import Table, non_negative, positive, within
-from kernel.target_filter import FilterSettings
-from kernel.track import TrackPath
+from cloverleaf.kernel.config import Fence, Weights
+from cloverleaf.kernel.models import Camera, Limits, Surrogate
+from cloverleaf.kernel.motion import constant_turn, stop_and_go, waypoints
+from cloverleaf.kernel.tables import Table, non_negative, positive, within
+from cloverleaf.kernel.target_filter import FilterSettings
+from cloverleaf.kernel.track import TrackPath
 
 
 def limits_table(t: Table) -> Limits:

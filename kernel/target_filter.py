@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kernel.plan import TargetTrack
+from cloverleaf.kernel.plan import TargetTrack
 
 UNKNOWN_VELOCITY = -1.0  # a fix's velocity sigma when the source measures no velocity
 

@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from kernel.clock import MissionClock, parse_utc
-from kernel.geodesy import geodetic_to_ned
-from kernel.tables import ScenarioError
+from cloverleaf.kernel.clock import MissionClock, parse_utc
+from cloverleaf.kernel.geodesy import geodetic_to_ned
+from cloverleaf.kernel.tables import ScenarioError
 
 
 @dataclass(frozen=True)

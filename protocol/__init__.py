@@ -1,12 +1,12 @@
 """The wire: message types, the one codec, key expressions, the transport seam (Zenoh in
 production, memory in unit tests) and the inbox every process reads its messages from."""
 
-from protocol.codec import VERSION, ProtocolError, decode, encode
-from protocol.inbox import Inbox
-from protocol.keys import Keys, check_name
-from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
-from protocol.transport import MemoryBus, MemoryTransport, Transport
-from protocol.zenoh_transport import ZenohSettings, ZenohTransport
+from cloverleaf.protocol.codec import VERSION, ProtocolError, decode, encode
+from cloverleaf.protocol.inbox import Inbox
+from cloverleaf.protocol.keys import Keys, check_name
+from cloverleaf.protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from cloverleaf.protocol.transport import MemoryBus, MemoryTransport, Transport
+from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport
 
 __all__ = [
     "VERSION",

@@ -19,8 +19,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from kernel.models import Camera
-from protocol.messages import AGENT_STATES, Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from cloverleaf.kernel.models import Camera
+from cloverleaf.protocol.messages import AGENT_STATES, Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
 
 VERSION = 1
 SUPPORTED_VERSIONS = (1,)

@@ -19,7 +19,7 @@ import json
 import math
 from dataclasses import dataclass
 
-from protocol.codec import ProtocolError
+from cloverleaf.protocol.codec import ProtocolError
 
 MAX_BYTES = 4096
 

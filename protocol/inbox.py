@@ -14,10 +14,10 @@ import queue
 import time
 from collections.abc import Callable
 
-from protocol.codec import ProtocolError, decode
-from protocol.keys import Keys
-from protocol.messages import Message
-from protocol.transport import Transport
+from cloverleaf.protocol.codec import ProtocolError, decode
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import Message
+from cloverleaf.protocol.transport import Transport
 
 log = logging.getLogger(__name__)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from kernel.tables import NAME_RE, NAME_RULE
-from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg
+from cloverleaf.kernel.tables import NAME_RE, NAME_RULE
+from cloverleaf.protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TargetMsg
 
 
 def check_name(kind: str, name: str) -> str:

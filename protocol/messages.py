@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kernel.models import Camera
-from kernel.plan import Plan, TargetTrack, VehicleState
-from kernel.target_filter import Fix
+from cloverleaf.kernel.models import Camera
+from cloverleaf.kernel.plan import Plan, TargetTrack, VehicleState
+from cloverleaf.kernel.target_filter import Fix
 
 AGENT_STATES = ("starting", "ready", "planning", "final", "stopping", "released")
 

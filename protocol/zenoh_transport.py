@@ -18,7 +18,7 @@ from typing import Any
 
 import zenoh
 
-from protocol.transport import Callback, LivelinessCallback
+from cloverleaf.protocol.transport import Callback, LivelinessCallback
 
 log = logging.getLogger(__name__)
 

@@ -1,14 +1,14 @@
 """The simulator: truth, fleets (plans flown directly or through simulated autopilots
 over MAVLink), the simulator process's node, run records and the figures of a run."""
 
-from sim.fleet import DirectFleet, Fleet, FleetOptions
-from sim.fleets import FLEETS, make_fleet
-from sim.node import SimConfig, SimNode
-from sim.plot import plot_run
-from sim.record import Recorder, RunRecord, load_record, save_record
-from sim.report import write_report
-from sim.summary import summarize
-from sim.world import World
+from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
+from cloverleaf.sim.fleets import FLEETS, make_fleet
+from cloverleaf.sim.node import SimConfig, SimNode
+from cloverleaf.sim.reporting.plot import plot_run
+from cloverleaf.sim.reporting.record import Recorder, RunRecord, load_record, save_record
+from cloverleaf.sim.reporting.report import write_report
+from cloverleaf.sim.reporting.summary import summarize
+from cloverleaf.sim.truth.world import World
 
 __all__ = [
     "FLEETS",

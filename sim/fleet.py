@@ -2,7 +2,7 @@
 
 A fleet turns what the agents send into each vehicle's control for the next step:
 `direct` flies each agent's published plan exactly (`DirectFleet`, here); `mavlink`
-(`sim.mavlink_fleet`) puts a simulated ArduPlane with its own UDP endpoint in front of
+(`sim.ardupilot.fleet`) puts a simulated ArduPlane with its own UDP endpoint in front of
 every vehicle and flies whatever the MAVLink commands say. The simulator asks every
 fleet the same questions; a new fleet is one module plus one entry in `sim.fleets.FLEETS`.
 """
@@ -15,10 +15,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from kernel.plan import Plan
-from kernel.scenario import Scenario
-from sim.inner_loop import Setpoints
-from sim.world import ControlFn, World, plan_setpoints
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.sim.truth.inner_loop import Setpoints
+from cloverleaf.sim.truth.world import ControlFn, World, plan_setpoints
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,7 +27,7 @@ class FleetOptions:
     ports: tuple[int, ...] = ()  # one per vehicle; empty: any free port
     roll_tau_s: float = 0.5  # the simulated autopilot's roll time constant
     wait_s: float = 1.0  # lockstep: longest wall wait for a vehicle's command each step
-    stamping: str = "lockstep"  # how the simulated autopilots stamp telemetry (sim.mavlink_telemetry)
+    stamping: str = "lockstep"  # how the simulated autopilots stamp telemetry (sim.ardupilot.telemetry)
     boot_s: tuple[float, ...] = ()  # each autopilot's uptime at mission start (empty: all 0)
     start_unix_s: float = 0.0  # GPS time (UTC) at mission start, for SYSTEM_TIME
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from kernel.scenario import Scenario
-from sim.fleet import DirectFleet, Fleet, FleetOptions
-from sim.mavlink_fleet import MavlinkFleet
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.sim.ardupilot.fleet import MavlinkFleet
+from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
 
 FLEETS: dict[str, Callable[[Scenario, FleetOptions], Fleet]] = {"direct": DirectFleet, "mavlink": MavlinkFleet}
 

@@ -6,7 +6,7 @@
 - realtime: mission clock = wall clock x `speed`; states go out every step; each plan
   takes effect when it arrives. Nobody waits.
 
-Plans become controls as the fleet says (`sim.fleet`), fixes go where `sim.fixes` says.
+Plans become controls as the fleet says (`sim.fleet`), fixes go where `sim.truth.fixes` says.
 A vehicle whose agent sent nothing keeps flying its last plan (or straight and level).
 At the end: a final tick, the agents' final status, a run record for the launcher.
 """
@@ -20,21 +20,21 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from coordinator import make_scheme
-from kernel.eventlog import EventLog
-from kernel.plan import Plan
-from kernel.scenario import Scenario
-from protocol.codec import encode
-from protocol.inbox import Inbox
-from protocol.keys import Keys
-from protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TickMsg
-from protocol.transport import Transport
-from sim.fixes import FixOptions, TargetFixes
-from sim.fleet import FleetOptions
-from sim.fleets import make_fleet
-from sim.record import Recorder, RunRecord
-from sim.status import AgentsNotReady, collect_stats, latency_ms, observed_membership, vehicle_extras
-from sim.world import World
+from cloverleaf.coordinator import make_scheme
+from cloverleaf.kernel.eventlog import EventLog
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.protocol.codec import encode
+from cloverleaf.protocol.inbox import Inbox
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TickMsg
+from cloverleaf.protocol.transport import Transport
+from cloverleaf.sim.fleet import FleetOptions
+from cloverleaf.sim.fleets import make_fleet
+from cloverleaf.sim.reporting.record import Recorder, RunRecord
+from cloverleaf.sim.status import AgentsNotReady, collect_stats, latency_ms, observed_membership, vehicle_extras
+from cloverleaf.sim.truth.fixes import FixOptions, TargetFixes
+from cloverleaf.sim.truth.world import World
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +54,7 @@ class SimConfig:
     fleet: FleetOptions = field(default_factory=FleetOptions)
     late: tuple[tuple[str, float], ...] = ()  # (agent, mission s): joins then; lockstep waits for it there
     event_log: str | None = None
-    fixes: FixOptions = field(default_factory=FixOptions)  # where target fixes go (sim.fixes)
+    fixes: FixOptions = field(default_factory=FixOptions)  # where target fixes go (sim.truth.fixes)
 
 
 @dataclass

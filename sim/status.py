@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from kernel.stats import SolveStats
-from protocol.messages import StatusMsg
+from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.protocol.messages import StatusMsg
 
 log = logging.getLogger(__name__)
 

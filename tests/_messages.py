@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from protocol.messages import PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
+from cloverleaf.protocol.messages import PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
 
 
 def samples():

@@ -6,10 +6,10 @@ import time
 
 import numpy as np
 
-from kernel.scenario import load_scenario
-from sim.autopilot import Autopilot
-from sim.mavlink_endpoint import Home, MavlinkEndpoint
-from sim.mavlink_telemetry import Stamping
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.sim.ardupilot.autopilot import Autopilot
+from cloverleaf.sim.ardupilot.endpoint import Home, MavlinkEndpoint
+from cloverleaf.sim.ardupilot.telemetry import Stamping
 
 START_UNIX = 1_797_000_000.0  # the mission's start (UTC) in these tests
 
@@ -32,7 +32,7 @@ class Vehicle:
         self.thread.start()
 
     def loop(self):
-        from kernel.models import rk4_step
+        from cloverleaf.kernel.models import rk4_step
 
         while not self.stop.is_set():
             self.ep.poll(0.01)
@@ -51,7 +51,7 @@ class Vehicle:
 
 
 def make_bridge(vehicle, **kw):
-    from agents.mavlink_bridge import BridgeConfig, MavlinkBridge
+    from cloverleaf.agents.mavlink_bridge import BridgeConfig, MavlinkBridge
 
     s = vehicle.scenario
     kw = {"engage": True, **kw}

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from _messages import samples
 
-from protocol.codec import VERSION, encode
+from cloverleaf.protocol.codec import VERSION, encode
 
 if __name__ == "__main__":
     out = Path(__file__).parent / "golden"

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 from _messages import samples
 
-from agents.link import LinkContext
-from agents.mesh_link import MeshLink
-from agents.node import AgentConfig, AgentNode
-from kernel.scenario import load_scenario
-from protocol.codec import decode, encode
-from protocol.keys import Keys
-from protocol.messages import PlanMsg, StateMsg, TargetMsg, TickMsg
-from protocol.transport import MemoryBus, MemoryTransport
-from sim.node import SimConfig, SimNode
-from sim.summary import summarize
+from cloverleaf.agents.link import LinkContext
+from cloverleaf.agents.mesh_link import MeshLink
+from cloverleaf.agents.node import AgentConfig, AgentNode
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.protocol.codec import decode, encode
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import PlanMsg, StateMsg, TargetMsg, TickMsg
+from cloverleaf.protocol.transport import MemoryBus, MemoryTransport
+from cloverleaf.sim.node import SimConfig, SimNode
+from cloverleaf.sim.reporting.summary import summarize
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +151,7 @@ def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
     path: nothing raises, and every message is either accepted or counted as dropped."""
     import random
 
-    from protocol.codec import ProtocolError
+    from cloverleaf.protocol.codec import ProtocolError
 
     bus = MemoryBus()
     agent = make_agent(case4, "uav2", bus, queue_size=200_000)
@@ -188,7 +188,7 @@ def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
 
 
 def test_the_simulator_does_not_fly_a_mission_without_its_agents(case4):
-    from sim.status import AgentsNotReady
+    from cloverleaf.sim.status import AgentsNotReady
 
     sim = SimNode(case4, SimConfig(mission="m", ready_timeout_s=0.3), MemoryTransport(MemoryBus()))
     with pytest.raises(AgentsNotReady, match="uav1, uav2 not ready") as err:
@@ -223,7 +223,7 @@ def test_an_agent_whose_solves_fail_asks_its_link_to_loiter(case4):
 
 
 def test_a_peer_whose_clock_disagrees_is_reported_and_a_released_peer_is_not_planned_against(case4):
-    from protocol.messages import StatusMsg
+    from cloverleaf.protocol.messages import StatusMsg
 
     bus = MemoryBus()
     agent = make_agent(case4, "uav2", bus)
@@ -250,7 +250,7 @@ def test_noisy_dropped_and_lost_fixes_are_filtered_and_a_lost_target_is_held(cas
     (no fix for 10 s) and found again."""
     from dataclasses import replace
 
-    from sim.fixes import FixOptions
+    from cloverleaf.sim.truth.fixes import FixOptions
 
     bus = MemoryBus()
     agents = [make_agent(case4, v.id, bus, event_log=str(tmp_path / f"{v.id}.jsonl")) for v in case4.vehicles]

@@ -6,22 +6,22 @@ import importlib
 import pytest
 
 PUBLIC = {
-    "kernel": [
+    "cloverleaf.kernel": [
         "Camera", "EventLog", "Limits", "Packed", "Plan", "PlannerConfig", "PlannerSettings", "Scenario",
         "ScenarioError", "SolveStats", "Surrogate", "TargetSpec", "TargetTrack", "VehicleSpec", "VehicleState",
         "Weights", "load_scenario", "parse_scenario",
     ],
-    "protocol": [
+    "cloverleaf.protocol": [
         "Inbox", "Keys", "MemoryBus", "MemoryTransport", "Message", "PlanMsg", "ProtocolError", "StateMsg",
         "StatusMsg", "TargetMsg", "TickMsg", "Transport", "VERSION", "ZenohSettings", "ZenohTransport", "check_name",
         "decode", "encode",
     ],
-    "coordinator": ["Round", "Scheme", "make_scheme", "scheme_names"],
-    "agents": [
+    "cloverleaf.coordinator": ["Round", "Scheme", "make_scheme", "scheme_names"],
+    "cloverleaf.agents": [
         "AgentConfig", "AgentNode", "CentralPlanner", "JointResult", "LINKS", "LinkContext", "LinkHealth",
         "PlanResult", "Planner", "PlanningAgent", "VehicleLink", "loiter_plan", "open_link",
     ],
-    "sim": [
+    "cloverleaf.sim": [
         "DirectFleet", "FLEETS", "Fleet", "FleetOptions", "Recorder", "RunRecord", "SimConfig", "SimNode", "World",
         "load_record", "make_fleet", "plot_run", "save_record", "summarize", "write_report",
     ],
@@ -38,9 +38,9 @@ def test_public_api_is_pinned(package):
 
 
 def test_registries_name_what_the_cli_offers():
-    from agents import LINKS
-    from coordinator import scheme_names
-    from sim import FLEETS
+    from cloverleaf.agents import LINKS
+    from cloverleaf.coordinator import scheme_names
+    from cloverleaf.sim import FLEETS
 
     assert scheme_names() == ("sequential", "consensus", "central")
     assert scheme_names(distributed_only=True) == ("sequential", "consensus")

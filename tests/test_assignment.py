@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.planner import holdability
-from coordinator.assignment import (
+from cloverleaf.agents.planner import holdability
+from cloverleaf.coordinator.assignment import (
     Aircraft,
     TargetAssigner,
     assign_targets,
@@ -14,7 +14,7 @@ from coordinator.assignment import (
     lone_coverage,
     pull_weights,
 )
-from kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.plan import Plan, TargetTrack
 
 A, B = TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0), TargetTrack((0.0, 800.0), (0.0, 0.0), 0.0)
 

@@ -10,8 +10,8 @@ import pytest
 BUILD = """
 import logging, sys
 logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(message)s")
-from agents.planner import Planner
-from kernel.config import PlannerConfig
+from cloverleaf.agents.planner import Planner
+from cloverleaf.kernel.config import PlannerConfig
 Planner(PlannerConfig(horizon_s=8.0, n_segments=4, max_iter=20))
 """
 

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from kernel.collocation import hermite_eval, segment_defect, simpson_weights
-from kernel.models import aircraft_rhs, rk4_step
+from cloverleaf.kernel.collocation import hermite_eval, segment_defect, simpson_weights
+from cloverleaf.kernel.models import aircraft_rhs, rk4_step
 
 WIND = np.array([1.0, 3.0])
 

@@ -13,9 +13,9 @@ import pytest
 from _vehicle import START_UNIX, Vehicle, make_bridge
 from pymavlink import mavutil
 
-from kernel.config import Fence
-from kernel.plan import Plan
-from sim.autopilot import MODES
+from cloverleaf.kernel.config import Fence
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.sim.ardupilot.autopilot import MODES
 
 M = mavutil.mavlink
 
@@ -137,8 +137,8 @@ def test_telemetry_stamped_as_ardupilot_does_is_paired_and_a_tlog_is_written(sce
 
 
 def test_a_link_that_cannot_open_is_one_line(scenario_dir, tmp_path):
-    from agents.mavlink_bridge import BridgeConfig, MavlinkBridge
-    from agents.mavlink_conn import LinkError
+    from cloverleaf.agents.mavlink_bridge import BridgeConfig, MavlinkBridge
+    from cloverleaf.protocol.mavlink.connection import LinkError
 
     with pytest.raises(LinkError, match="cannot open MAVLink connection '/dev/ttyNOPE,921600'"):
         MavlinkBridge(BridgeConfig(connection="/dev/ttyNOPE,921600", vehicle_id="uav1", home_lat_deg=0.0,

@@ -15,16 +15,16 @@ import msgpack
 import numpy as np
 import pytest
 
-from agents.planner import Planner
-from kernel.attitude_camera import body_line_of_sight, footprint_centre_ne, in_view_cost
-from kernel.config import PlannerConfig
-from kernel.models import Camera, line_of_sight_body, target_in_view_cost
-from kernel.plan import TargetTrack
-from kernel.scenario import load_scenario, parse_scenario
-from kernel.tables import ScenarioError
-from protocol import codec
-from sim.inner_loop import LoopGains, Setpoints
-from sim.jsbsim_airframe import AirframeError, JsbsimAirframe
+from cloverleaf.agents.planner import Planner
+from cloverleaf.kernel.attitude_camera import body_line_of_sight, footprint_centre_ne, in_view_cost
+from cloverleaf.kernel.config import PlannerConfig
+from cloverleaf.kernel.models import Camera, line_of_sight_body, target_in_view_cost
+from cloverleaf.kernel.plan import TargetTrack
+from cloverleaf.kernel.scenario import load_scenario, parse_scenario
+from cloverleaf.kernel.tables import ScenarioError
+from cloverleaf.protocol import codec
+from cloverleaf.sim.truth.inner_loop import LoopGains, Setpoints
+from cloverleaf.sim.truth.jsbsim_airframe import AirframeError, JsbsimAirframe
 
 HOME = (40.7934, -77.86, 350.0)
 CAM = Camera()
@@ -164,8 +164,8 @@ def test_j3cub_case2_through_mavlink(scenario_dir, tmp_path):
 @pytest.mark.slow
 def test_cloverleaf_run_flies_jsbsim_with_the_full_attitude(scenario_dir, tmp_path):
     from cloverleaf.closed_loop import run_closed_loop
-    from sim.record import load_record, save_record
-    from sim.summary import summarize
+    from cloverleaf.sim.reporting.record import load_record, save_record
+    from cloverleaf.sim.reporting.summary import summarize
 
     rec = run_closed_loop(load_scenario(scenario_dir / "case4_j3cub.toml"))
     out = summarize(rec)

@@ -8,16 +8,16 @@ import numpy as np
 import pymap3d.vincenty
 import pytest
 
-from agents.telemetry import Attitude, Position, compose
-from kernel.clock import BootClock, MissionClock, format_utc, parse_utc
-from kernel.config import Fence
-from kernel.geodesy import geodetic_to_ned, ned_to_geodetic
-from kernel.plan import VehicleState
-from kernel.tables import ScenarioError
-from kernel.target_filter import UNKNOWN_VELOCITY, FilterSettings, Fix, TargetFilter
-from kernel.track import load_track
-from protocol.codec import ProtocolError
-from protocol.detection import decode_detection
+from cloverleaf.agents.telemetry import Attitude, Position, compose
+from cloverleaf.kernel.clock import BootClock, MissionClock, format_utc, parse_utc
+from cloverleaf.kernel.config import Fence
+from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
+from cloverleaf.kernel.plan import VehicleState
+from cloverleaf.kernel.tables import ScenarioError
+from cloverleaf.kernel.target_filter import UNKNOWN_VELOCITY, FilterSettings, Fix, TargetFilter
+from cloverleaf.kernel.track import load_track
+from cloverleaf.protocol.codec import ProtocolError
+from cloverleaf.protocol.detection import decode_detection
 
 HOME = (40.7934, -77.8600)
 

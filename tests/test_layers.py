@@ -4,30 +4,43 @@ level or inside a function), there are no import cycles, and the I/O libraries s
 the modules named for them."""
 
 import ast
+import os
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = {"kernel": 0, "protocol": 1, "coordinator": 1, "agents": 2, "sim": 2, "cloverleaf": 3}
+PACKAGE = ROOT / "cloverleaf"  # the one import package; its subpackages are the design card's folders (symlinks)
+# a module's layer is its subpackage's; the package's own modules are the application (3)
+LAYERS = {"kernel": 0, "protocol": 1, "coordinator": 1, "agents": 2, "sim": 2, "app": 3}
 # third-party I/O libraries and the only modules allowed to import them
 ONLY_IN = {
-    "zenoh": {"protocol.zenoh_transport"},
-    "pymavlink": {"agents.mavlink_conn", "sim.mavlink_endpoint", "sim.mavlink_commands", "sim.mavlink_telemetry",
-                  "sim.mavlink_services", "sim.mavlink_rover"},
-    "matplotlib": {"sim.plot", "sim.report"},
+    "zenoh": {"cloverleaf.protocol.zenoh_transport"},
+    "pymavlink": {"cloverleaf.protocol.mavlink.connection", "cloverleaf.protocol.mavlink.modes",
+                  "cloverleaf.sim.ardupilot.endpoint", "cloverleaf.sim.ardupilot.commands",
+                  "cloverleaf.sim.ardupilot.telemetry", "cloverleaf.sim.ardupilot.services",
+                  "cloverleaf.sim.ardupilot.rover"},
+    "matplotlib": {"cloverleaf.sim.reporting.plot", "cloverleaf.sim.reporting.report"},
 }
 MAX_LINES = 300
 
 
 def modules() -> dict[str, Path]:
     out = {}
-    for pkg in LAYERS:
-        for path in sorted((ROOT / pkg).rglob("*.py")):
-            parts = path.relative_to(ROOT).with_suffix("").parts
+    for dirpath, _dirs, files in os.walk(PACKAGE, followlinks=True):
+        for f in sorted(files):
+            if not f.endswith(".py"):
+                continue
+            path = Path(dirpath) / f
+            parts = ("cloverleaf", *path.relative_to(PACKAGE).with_suffix("").parts)
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             out[name] = path
     return out
+
+
+def layer_of(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in LAYERS else "app"
 
 
 def imports(path: Path, known: set[str]) -> list[tuple[str, int]]:
@@ -57,10 +70,12 @@ def test_the_walker_sees_function_level_imports():
 
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_no_import_reaches_up_or_sideways(module):
-    mine = module.split(".")[0]
+    mine = layer_of(module)
     for imported, line in GRAPH[module]:
-        top = imported.split(".")[0]
-        if top not in LAYERS or top == mine:
+        if imported.split(".")[0] != "cloverleaf" or imported == "cloverleaf":
+            continue
+        top = layer_of(imported)
+        if top == mine:
             continue
         assert LAYERS[top] < LAYERS[mine], (
             f"{MODULES[module].relative_to(ROOT)}:{line}: {module} (layer {LAYERS[mine]}) imports {imported} "
@@ -92,7 +107,7 @@ def test_no_import_cycles():
 def test_io_libraries_stay_in_their_modules(library):
     users = {m for m, edges in GRAPH.items() if any(i.split(".")[0] == library for i, _ in edges)}
     assert users <= ONLY_IN[library], f"{library} imported by {sorted(users - ONLY_IN[library])}"
-    assert not any(m.startswith("kernel") for m in users)
+    assert not any(layer_of(m) == "kernel" for m in users)
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
@@ -105,3 +120,19 @@ def test_tests_and_benchmarks_stay_short_too():
     long = {str(p.relative_to(ROOT)): n for p in [*ROOT.glob("tests/*.py"), *ROOT.glob("benchmarks/*.py")]
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long
+
+
+def test_nothing_outside_the_one_package():
+    """Every module of the design card's folders is reached through `cloverleaf` (a
+    folder that is not linked into the package would install nothing)."""
+    for folder in ("kernel", "protocol", "coordinator", "agents", "sim"):
+        assert (PACKAGE / folder).resolve() == (ROOT / folder).resolve(), f"cloverleaf/{folder} is not {folder}/"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_private_name_crosses_a_module(module):
+    """A name starting with `_` is its module's own: nobody imports it."""
+    for node in ast.walk(ast.parse(MODULES[module].read_text())):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("cloverleaf"):
+            private = [a.name for a in node.names if a.name.startswith("_")]
+            assert not private, f"{module}:{node.lineno} imports {private} from {node.module}"

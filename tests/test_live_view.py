@@ -20,8 +20,8 @@ import numpy as np
 import pymap3d.vincenty
 import pytest
 
-from kernel.geodesy import ned_to_geodetic_arrays
-from protocol.zenoh_transport import mission_acl
+from cloverleaf.kernel.geodesy import ned_to_geodetic_arrays
+from cloverleaf.protocol.zenoh_transport import mission_acl
 
 HOME = (40.7934, -77.86)
 # the SDK's server speaks the protocol as "foxglove.sdk.v1" (the same framing as v1)
@@ -118,8 +118,8 @@ def test_launch_view_serves_foxglove_and_records_mcap(scenario_dir, tmp_path):
 @pytest.fixture(scope="module")
 def report_dir(scenario_dir, tmp_path_factory):
     from cloverleaf.closed_loop import run_closed_loop
-    from kernel.scenario import load_scenario
-    from sim.report import write_report
+    from cloverleaf.kernel.scenario import load_scenario
+    from cloverleaf.sim.reporting.report import write_report
 
     rec = run_closed_loop(load_scenario(scenario_dir / "case4.toml"))
     out = tmp_path_factory.mktemp("report")
@@ -174,9 +174,9 @@ def test_the_viewer_certificate_may_only_read():
 
 
 def test_a_malformed_mesh_message_is_counted_and_dropped(scenario_dir):
+    from cloverleaf.kernel.scenario import load_scenario
     from cloverleaf.live_view import LiveView, ViewConfig
-    from kernel.scenario import load_scenario
-    from protocol.transport import MemoryBus, MemoryTransport
+    from cloverleaf.protocol.transport import MemoryBus, MemoryTransport
 
     view = LiveView(load_scenario(scenario_dir / "case4.toml"), ViewConfig(mission="m", port=None),
                     MemoryTransport(MemoryBus()))

@@ -11,8 +11,8 @@ import pytest
 from _vehicle import make_bridge
 from pymavlink import mavutil
 
-from kernel import units as mu
-from sim.autopilot import MODES
+from cloverleaf.protocol.mavlink import units as mu
+from cloverleaf.sim.ardupilot.autopilot import MODES
 
 M = mavutil.mavlink
 LAT0, LON0 = 40.7934, -77.86
@@ -153,7 +153,7 @@ def test_bridge_state_matches_truth_and_engages_guided_when_asked(vehicle):
 
 
 def test_bridge_flies_a_plan_and_notices_a_lost_link(vehicle):
-    from kernel.plan import Plan
+    from cloverleaf.kernel.plan import Plan
 
     bridge = make_bridge(vehicle)
     try:
@@ -178,7 +178,7 @@ def test_bridge_flies_a_plan_and_notices_a_lost_link(vehicle):
 def test_bridge_safe_loiter_hands_the_aircraft_to_guided_over_the_hold_point(vehicle):
     """The vehicle-link contract's `loiter`: the roll stream stops, the guided point moves
     over the hold point, and the autopilot circles there on its own."""
-    from kernel.plan import Plan
+    from cloverleaf.kernel.plan import Plan
 
     bridge = make_bridge(vehicle)
     try:

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kernel import units as mu
-from kernel.models import Limits
-from sim.autopilot import MODES, ROLL_OVERRIDE_S, Autopilot, InnerLoop
+from cloverleaf.kernel.models import Limits
+from cloverleaf.protocol.mavlink import units as mu
+from cloverleaf.sim.ardupilot.autopilot import MODES, ROLL_OVERRIDE_S, Autopilot, InnerLoop
 
 LAT0, LON0 = 40.7934, -77.86
 
@@ -56,7 +56,7 @@ def test_west_wind_comes_from_270():
 
 # ----------------------------------------------------------------------- autopilot
 def fly(ap, x, t0, seconds, dt=0.05):
-    from kernel.models import rk4_step
+    from cloverleaf.kernel.models import rk4_step
 
     t = t0
     for _ in range(round(seconds / dt)):

@@ -11,11 +11,11 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from cloverleaf.kernel.geodesy import ned_to_geodetic
+from cloverleaf.kernel.scenario import load_scenario
 from cloverleaf.launch import free_port
-from kernel import units as mu
-from kernel.geodesy import ned_to_geodetic
-from kernel.scenario import load_scenario
-from sim.autopilot import MODES
+from cloverleaf.protocol.mavlink import units as mu
+from cloverleaf.sim.ardupilot.autopilot import MODES
 
 M = mavutil.mavlink
 

@@ -11,9 +11,9 @@ import time
 
 import pytest
 
+from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
+from cloverleaf.kernel.scenario import load_scenario
 from cloverleaf.launch import free_port
-from kernel.geodesy import geodetic_to_ned, ned_to_geodetic
-from kernel.scenario import load_scenario
 
 mavsdk = pytest.importorskip("mavsdk")
 pytestmark = pytest.mark.slow

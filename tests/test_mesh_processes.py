@@ -127,9 +127,9 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
 
     from _messages import samples
 
-    from protocol.codec import encode
-    from protocol.keys import Keys
-    from protocol.zenoh_transport import ZenohSettings, ZenohTransport
+    from cloverleaf.protocol.codec import encode
+    from cloverleaf.protocol.keys import Keys
+    from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
@@ -148,7 +148,7 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
                                            "--connect", ep, "--clock", "realtime"]))
             keys, rng = Keys("fuzz"), random.Random(3)
             valid = [encode(m) for m in samples().values()]
-            from protocol.codec import ProtocolError, decode
+            from cloverleaf.protocol.codec import ProtocolError, decode
 
             ready = threading.Event()
             fuzzer.subscribe(keys.status("uav1"), lambda k, p: ready.set())  # the agent is up and listening

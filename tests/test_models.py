@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from kernel.models import (
+from cloverleaf.kernel.models import (
     Camera,
     Surrogate,
     aircraft_rhs,

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from kernel.motion import constant_turn, stop_and_go, waypoints
-from kernel.scenario import load_scenario, parse_scenario
-from kernel.tables import ScenarioError
+from cloverleaf.kernel.motion import constant_turn, stop_and_go, waypoints
+from cloverleaf.kernel.scenario import load_scenario, parse_scenario
+from cloverleaf.kernel.tables import ScenarioError
 
 BASE = {"duration_s": 100.0, "vehicles": [{"id": "uav1", "initial": {"north_m": 0, "east_m": 0, "speed_m_s": 20}}]}
 
@@ -52,7 +52,7 @@ def test_scenario_motions_and_their_errors():
 @pytest.mark.slow
 def test_two_paper_uavs_keep_a_turning_target_in_view(scenario_dir):
     from cloverleaf.closed_loop import run_closed_loop
-    from sim.summary import summarize
+    from cloverleaf.sim.reporting.summary import summarize
 
     s = summarize(run_closed_loop(load_scenario(scenario_dir / "case4_turning.toml")))
     assert s["coverage"] >= 0.80, s["coverage"]  # the fidelity issue's floor: 3 deg/s at 8 m/s

@@ -6,13 +6,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from agents.planner import Planner
-from agents.runtime import PlanningAgent
-from agents.transcription import transcribe
-from kernel.collocation import segment_defect
-from kernel.config import PlannerConfig
-from kernel.models import aircraft_rhs, target_in_view_cost
-from kernel.plan import Plan, TargetTrack
+from cloverleaf.agents.planner import Planner
+from cloverleaf.agents.runtime import PlanningAgent
+from cloverleaf.agents.transcription import transcribe
+from cloverleaf.kernel.collocation import segment_defect
+from cloverleaf.kernel.config import PlannerConfig
+from cloverleaf.kernel.models import aircraft_rhs, target_in_view_cost
+from cloverleaf.kernel.plan import Plan, TargetTrack
 
 STATIONARY = [TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0)]
 

@@ -12,10 +12,10 @@ from _messages import samples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol.codec import ProtocolError, decode, encode
-from protocol.keys import Keys
-from protocol.messages import PlanMsg
-from protocol.transport import MemoryBus, MemoryTransport, key_matches
+from cloverleaf.protocol.codec import ProtocolError, decode, encode
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import PlanMsg
+from cloverleaf.protocol.transport import MemoryBus, MemoryTransport, key_matches
 
 GOLDEN = Path(__file__).parent / "golden"
 SAMPLES = samples()
@@ -172,7 +172,7 @@ def test_status_carries_safe_loiters_and_old_statuses_still_decode():
 
 
 def test_a_zenoh_config_file_is_respected_and_the_command_line_overrides_it(tmp_path):
-    from protocol.zenoh_transport import ZenohSettings, build_config
+    from cloverleaf.protocol.zenoh_transport import ZenohSettings, build_config
 
     f = tmp_path / "z.json5"
     f.write_text('{mode: "peer", scouting: {multicast: {enabled: true}}, transport: {link: {tx: {lease: 5000}}}}')

@@ -5,13 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.central import CentralPlanner
+from cloverleaf.agents.central import CentralPlanner
 from cloverleaf.closed_loop import run_closed_loop
-from kernel.plan import TargetTrack
-from kernel.scenario import load_scenario
-from sim.record import load_record
-from sim.report import write_report
-from sim.summary import summarize
+from cloverleaf.kernel.plan import TargetTrack
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.sim.reporting.record import load_record
+from cloverleaf.sim.reporting.report import write_report
+from cloverleaf.sim.reporting.summary import summarize
 
 
 def test_joint_nlp_plans_every_aircraft_from_a_cold_start(scenario_dir):

@@ -6,8 +6,8 @@ import tomllib
 
 import pytest
 
-from coordinator import scheme_names
-from kernel.scenario import ScenarioError, load_scenario, parse_scenario
+from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.scenario import ScenarioError, load_scenario, parse_scenario
 
 CASES = ["case1", "case2", "case3", "case4", "case5"]
 

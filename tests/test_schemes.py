@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from cloverleaf.closed_loop import run_closed_loop
-from coordinator import Round, Scheme, make_scheme, scheme_names
-from kernel.plan import Plan
-from kernel.scenario import load_scenario
-from sim.summary import summarize
+from cloverleaf.coordinator import Round, Scheme, make_scheme, scheme_names
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.sim.reporting.summary import summarize
 
 TEAM = ("a", "b", "c")
 FLOORS = {"sequential": (0.95, 0.03), "consensus": (0.95, 0.05), "central": (0.95, 0.03)}

@@ -7,7 +7,7 @@ import pytest
 
 from cloverleaf.certs import make_mission_certs
 from cloverleaf.launch import free_port
-from protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
+from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,7 @@ def test_launch_over_tls(scenario_dir, tmp_path):
 
 
 def test_target_sources_and_detectors_may_put_only_on_their_own_target():
-    from protocol.zenoh_transport import mission_acl
+    from cloverleaf.protocol.zenoh_transport import mission_acl
 
     acl = mission_acl(["uav1", "source-tgt1", "detector-tgt1"])
     puts = {r["id"]: r["key_exprs"] for r in acl["rules"] if r["messages"] == ["put"]}

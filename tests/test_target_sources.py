@@ -7,12 +7,12 @@ import time
 
 import pytest
 
-from agents.target_source import SourceConfig, TargetSource
-from kernel.geodesy import ned_to_geodetic
-from protocol.codec import decode, encode
-from protocol.keys import Keys
-from protocol.messages import TickMsg
-from protocol.transport import MemoryBus, MemoryTransport
+from cloverleaf.kernel.geodesy import ned_to_geodetic
+from cloverleaf.protocol.codec import decode, encode
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import TickMsg
+from cloverleaf.protocol.transport import MemoryBus, MemoryTransport
+from cloverleaf.target_source import SourceConfig, TargetSource
 
 HOME = (40.7934, -77.86)
 START = 1_797_451_200.0

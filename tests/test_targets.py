@@ -7,8 +7,8 @@ import sys
 import pytest
 
 from cloverleaf.closed_loop import run_closed_loop
-from kernel.scenario import load_scenario
-from sim.summary import summarize
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.sim.reporting.summary import summarize
 
 pytestmark = pytest.mark.slow
 

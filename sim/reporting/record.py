@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from kernel.attitude_camera import footprint_centre_ne
-from kernel.models import BANK, PSI, Camera
-from kernel.plan import Plan
-from kernel.scenario import Scenario, parse_scenario
-from kernel.stats import SolveStats
-from sim.metrics import Track
-from sim.world import VehicleTruth, World
+from cloverleaf.kernel.attitude_camera import footprint_centre_ne
+from cloverleaf.kernel.models import BANK, PSI, Camera
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import Scenario, parse_scenario
+from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.sim.reporting.metrics import Track
+from cloverleaf.sim.truth.world import VehicleTruth, World
 
 
 @dataclass

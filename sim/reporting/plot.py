@@ -16,9 +16,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from kernel.models import footprint_ne
-from sim.record import RunRecord
-from sim.summary import view_matrix
+from cloverleaf.kernel.models import footprint_ne
+from cloverleaf.sim.reporting.record import RunRecord
+from cloverleaf.sim.reporting.summary import view_matrix
 
 
 def _runs(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:

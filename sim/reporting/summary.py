@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from sim.metrics import coverage_overlap, first_sight_index, in_view, percentiles_ms, ranges_m
-from sim.record import RunRecord
+from cloverleaf.sim.reporting.metrics import coverage_overlap, first_sight_index, in_view, percentiles_ms, ranges_m
+from cloverleaf.sim.reporting.record import RunRecord
 
 
 def view_matrix(rec: RunRecord, target: int = 0) -> np.ndarray:

@@ -1,6 +1,6 @@
 """What a simulated ArduPlane does with each MAVLink command it is sent (GUIDED subset).
 
-Mixed into `sim.mavlink_endpoint.MavlinkEndpoint`, which owns the socket, the streams
+Mixed into `sim.ardupilot.endpoint.MavlinkEndpoint`, which owns the socket, the streams
 and the autopilot; every command is answered (COMMAND_ACK, MISSION_ACK), and anything it
 does not accept is DENIED or UNSUPPORTED with a STATUSTEXT saying why. A parameter that
 MAVLink allows to be NaN ("unused": DO_REPOSITION's yaw, which MAVSDK always sends) is
@@ -14,9 +14,9 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from kernel.units import global_e7_to_ned, quaternion_to_roll
-from sim.autopilot import MODES
-from sim.mavlink_telemetry import DEFAULT_INTERVALS_S
+from cloverleaf.protocol.mavlink.modes import MODES
+from cloverleaf.protocol.mavlink.units import global_e7_to_ned, quaternion_to_roll
+from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S
 
 M = mavlink2
 MODE_NAMES = {v: k for k, v in MODES.items()}

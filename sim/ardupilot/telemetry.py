@@ -1,6 +1,6 @@
 """What a simulated ArduPlane streams, and how it stamps it.
 
-Mixed into `sim.mavlink_endpoint.MavlinkEndpoint`. Two stampings (`Stamping`):
+Mixed into `sim.ardupilot.endpoint.MavlinkEndpoint`. Two stampings (`Stamping`):
 
 - "lockstep" (the default): every message of a step carries the step's instant.
 - "ardupilot": as the real autopilot does — each message is stamped when it is sent,
@@ -21,9 +21,16 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from kernel.models import GRAVITY_M_S2, PSI, V
-from kernel.units import heading_rad_to_cdeg, m_s_to_cm_s, m_to_mm, ned_to_global_e7, wind_to_mavlink, wrap_pi
-from sim.autopilot import MODES
+from cloverleaf.kernel.models import GRAVITY_M_S2, PSI, V
+from cloverleaf.protocol.mavlink.modes import MODES
+from cloverleaf.protocol.mavlink.units import (
+    heading_rad_to_cdeg,
+    m_s_to_cm_s,
+    m_to_mm,
+    ned_to_global_e7,
+    wind_to_mavlink,
+    wrap_pi,
+)
 
 M = mavlink2
 STAMPINGS = ("lockstep", "ardupilot")

@@ -17,12 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kernel.models import GRAVITY_M_S2, PSI, Limits, V
-from kernel.units import wrap_pi
+from cloverleaf.kernel.models import GRAVITY_M_S2, PSI, Limits, V
+from cloverleaf.protocol.mavlink.modes import MODES
+from cloverleaf.protocol.mavlink.units import wrap_pi
 
 # ArduPlane custom_mode numbers (Mode::Number)
-MODES = {"MANUAL": 0, "CIRCLE": 1, "STABILIZE": 2, "FBWA": 5, "FBWB": 6, "CRUISE": 7, "AUTO": 10, "RTL": 11,
-         "LOITER": 12, "GUIDED": 15}
 SUPPORTED_MODES = {MODES["FBWA"], MODES["LOITER"], MODES["GUIDED"]}
 ROLL_OVERRIDE_S = 3.0
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from kernel.models import GRAVITY_M_S2
+from cloverleaf.kernel.models import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """The report's summary page as one self-contained HTML file, readable offline.
 
-The Markdown page (`sim.report`) is rendered by Python-Markdown (tables extension) and
+The Markdown page (`sim.reporting.report`) is rendered by Python-Markdown (tables extension) and
 every figure it references is embedded as a base64 data URI, so the file can be mailed
 or opened anywhere without the PNGs beside it.
 """

@@ -5,8 +5,8 @@ datagram (a ground station, the agent's bridge, MAVSDK) gets its telemetry strea
 Incoming bytes are parsed robustly: garbage and valid-but-unexpected messages are
 counted and change nothing. Everything runs on the simulator's thread (the socket is
 polled), so commands never race the loop. What it streams and how it stamps it is
-`sim.mavlink_telemetry`; what each command does is `sim.mavlink_commands`; parameters
-and the mission protocol are `sim.mavlink_services`. For the record it keeps every mode
+`sim.ardupilot.telemetry`; what each command does is `sim.ardupilot.commands`; parameters
+and the mission protocol are `sim.ardupilot.services`. For the record it keeps every mode
 change (when, to what, at whose request), the commands it was sent (when and which) and
 who announced itself with a heartbeat (system, component, type).
 """
@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from sim.autopilot import Autopilot
-from sim.mavlink_commands import CommandHandling
-from sim.mavlink_services import ServiceHandling
-from sim.mavlink_telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding, heartbeat_key
+from cloverleaf.sim.ardupilot.autopilot import Autopilot
+from cloverleaf.sim.ardupilot.commands import CommandHandling
+from cloverleaf.sim.ardupilot.services import ServiceHandling
+from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding, heartbeat_key
 
 log = logging.getLogger(__name__)
 

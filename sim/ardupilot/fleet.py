@@ -14,14 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from kernel.plan import Plan
-from kernel.scenario import Scenario
-from sim.autopilot import Autopilot, InnerLoop
-from sim.fleet import FleetOptions
-from sim.inner_loop import Setpoints
-from sim.mavlink_endpoint import Home, MavlinkEndpoint
-from sim.mavlink_telemetry import Stamping
-from sim.world import ControlFn, World
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.sim.ardupilot.autopilot import Autopilot, InnerLoop
+from cloverleaf.sim.ardupilot.endpoint import Home, MavlinkEndpoint
+from cloverleaf.sim.ardupilot.telemetry import Stamping
+from cloverleaf.sim.fleet import FleetOptions
+from cloverleaf.sim.truth.inner_loop import Setpoints
+from cloverleaf.sim.truth.world import ControlFn, World
 
 
 def _held(u: np.ndarray) -> ControlFn:

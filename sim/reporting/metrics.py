@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kernel.attitude_camera import in_view_cost
-from kernel.models import Camera, target_in_view_cost
+from cloverleaf.kernel.attitude_camera import in_view_cost
+from cloverleaf.kernel.models import Camera, target_in_view_cost
 
 
 @dataclass(frozen=True)

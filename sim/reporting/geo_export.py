@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from kernel.geodesy import ned_to_geodetic_arrays
-from kernel.models import footprint_ne
-from sim.plot import mark_indices
-from sim.record import RunRecord
+from cloverleaf.kernel.geodesy import ned_to_geodetic_arrays
+from cloverleaf.kernel.models import footprint_ne
+from cloverleaf.sim.reporting.plot import mark_indices
+from cloverleaf.sim.reporting.record import RunRecord
 
 MARK_EVERY_S = 10.0
 

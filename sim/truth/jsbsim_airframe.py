@@ -2,7 +2,7 @@
 
 The aircraft (any model in JSBSim's package data, e.g. `J3Cub`) is trimmed level at the
 scenario's initial airspeed, heading and altitude, then flown at `rate_hz` under the
-ArduPlane-like inner loop of `sim.inner_loop`, which holds the setpoints the vehicle is
+ArduPlane-like inner loop of `sim.truth.inner_loop`, which holds the setpoints the vehicle is
 given (bank, airspeed, altitude: what a MAVLink bridge's roll stream, speed and guided
 point ask for, or what a plan says when flown directly). Optionally JSBSim's atmosphere
 adds Dryden turbulence (its MIL-F-8785C model).
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from kernel.geodesy import geodetic_to_ned, ned_to_geodetic
-from sim.inner_loop import InnerLoop6Dof, LoopGains, Sensed, Setpoints
+from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
+from cloverleaf.sim.truth.inner_loop import InnerLoop6Dof, LoopGains, Sensed, Setpoints
 
 FT = 0.3048
 KT = 0.514444

@@ -1,4 +1,4 @@
-"""A MAVLink connection as a companion computer holds it: the agents' only pymavlink module.
+"""A MAVLink connection as a companion computer holds it (the bridge's and the target source's).
 
 Opens any pymavlink connection string (a failure is one `LinkError` line), announces
 itself as an onboard computer (MAV_TYPE_ONBOARD_CONTROLLER, component 191, with the
@@ -17,17 +17,10 @@ from typing import Any
 
 from pymavlink import mavutil
 
-from agents.tlog import Tlog
+from cloverleaf.protocol.mavlink.tlog import Tlog
 
 M = mavutil.mavlink
-GUIDED = 15
 ONBOARD_COMPONENT = M.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
-
-
-def mode_name(custom_mode: int | None) -> str:
-    if custom_mode is None:
-        return "unknown"
-    return str(mavutil.mode_mapping_bynumber(M.MAV_TYPE_FIXED_WING).get(custom_mode, f"mode {custom_mode}"))
 
 
 def enum_name(enum: str, value: int) -> str:

@@ -20,18 +20,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from agents.mavlink_conn import MavConnection
-from kernel.clock import BootClock, MissionClock
-from kernel.geodesy import geodetic_to_ned, ned_to_geodetic
-from kernel.target_filter import UNKNOWN_VELOCITY
-from kernel.track import load_track
-from kernel.units import cm_s_to_m_s
-from protocol.codec import ProtocolError, encode
-from protocol.detection import decode_detection
-from protocol.inbox import Inbox
-from protocol.keys import Keys
-from protocol.messages import Message, TargetMsg, TickMsg
-from protocol.transport import Transport
+from cloverleaf.kernel.clock import BootClock, MissionClock
+from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
+from cloverleaf.kernel.target_filter import UNKNOWN_VELOCITY
+from cloverleaf.kernel.track import load_track
+from cloverleaf.protocol.codec import ProtocolError, encode
+from cloverleaf.protocol.detection import decode_detection
+from cloverleaf.protocol.inbox import Inbox
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.mavlink.connection import MavConnection
+from cloverleaf.protocol.mavlink.units import cm_s_to_m_s
+from cloverleaf.protocol.messages import Message, TargetMsg, TickMsg
+from cloverleaf.protocol.transport import Transport
 
 log = logging.getLogger(__name__)
 

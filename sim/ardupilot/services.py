@@ -1,7 +1,7 @@
 """A simulated ArduPlane's parameter and mission protocols, and time sync: what ground
 stations and MAVSDK ask of any autopilot before they fly it.
 
-Mixed into `sim.mavlink_endpoint.MavlinkEndpoint`. Parameters are a small table of
+Mixed into `sim.ardupilot.endpoint.MavlinkEndpoint`. Parameters are a small table of
 ArduPlane names whose values come from the vehicle's limits (sent as REAL32, cast as
 ArduPilot encodes them); a PARAM_SET is stored and echoed but changes nothing else. The
 vehicle has no stored mission (MISSION_COUNT 0: it flies GUIDED only).

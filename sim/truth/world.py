@@ -16,10 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from kernel.models import ACC, BANK, PSI, V, rk4_step
-from kernel.plan import Plan, TargetTrack
-from kernel.scenario import Scenario, VehicleSpec
-from sim.inner_loop import LoopGains, Setpoints
+from cloverleaf.kernel.models import ACC, BANK, PSI, V, rk4_step
+from cloverleaf.kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.scenario import Scenario, VehicleSpec
+from cloverleaf.protocol.mavlink.modes import ROLL_LEAD_S, SPEED_LEAD_S
+from cloverleaf.sim.truth.inner_loop import LoopGains, Setpoints
 
 ControlFn = Callable[[float], np.ndarray]
 
@@ -33,7 +34,7 @@ class VehicleTruth:
     bank_rad: float = 0.0
     limit_violations: int = 0  # commands outside the envelope (clipped)
     speed_saturations: int = 0  # steps that ended outside the speed band (held at the edge)
-    airframe: Any = None  # a flight model (sim.jsbsim_airframe.JsbsimAirframe), None: kinematic
+    airframe: Any = None  # a flight model (sim.truth.jsbsim_airframe.JsbsimAirframe), None: kinematic
     pitch_rad: float = 0.0
     yaw_rad: float = 0.0  # body yaw (kinematic: the heading)
     alt_m: float = 0.0  # true height above home
@@ -43,8 +44,8 @@ class VehicleTruth:
         self.yaw_rad, self.alt_m = float(self.x[PSI]), self.spec.alt_m
 
 
-def plan_setpoints(plan: Plan, t_s: float, alt_m: float, roll_lead_s: float = 0.5,
-                   speed_lead_s: float = 1.0) -> Setpoints:
+def plan_setpoints(plan: Plan, t_s: float, alt_m: float, roll_lead_s: float = ROLL_LEAD_S,
+                   speed_lead_s: float = SPEED_LEAD_S) -> Setpoints:
     """What a plan asks an inner loop to hold at t when flown directly: its bank and its
     speed a little ahead, because the loops lag (the leads of the MAVLink bridge's
     defaults, `agents.config.BridgeConfig`)."""
@@ -53,7 +54,7 @@ def plan_setpoints(plan: Plan, t_s: float, alt_m: float, roll_lead_s: float = 0.
 
 
 def _flight_model(spec: VehicleSpec, scenario: Scenario) -> Any:
-    from sim.jsbsim_airframe import JsbsimAirframe  # deferred: JSBSim only when a vehicle uses it
+    from cloverleaf.sim.truth.jsbsim_airframe import JsbsimAirframe  # deferred: JSBSim only when a vehicle uses it
 
     lim = spec.limits
     gains = LoopGains(bank_max_rad=lim.bank_max_rad, accel_max_m_s2=lim.accel_max_m_s2)

@@ -6,7 +6,7 @@
   it), at `rate_hz`, losing each fix with probability `dropout`, and none at all during
   `outages` (the agents then report the target lost and hold over its last estimate).
 - "rover": no fixes on the mesh; each target rides a simulated MAVLink rover
-  (`sim.mavlink_rover`) for `cloverleaf target --mavlink` to read.
+  (`sim.ardupilot.rover`) for `cloverleaf target --mavlink` to read.
 - "none": the simulator tells nobody where the target is (a track file, a detector or
   a real tracker does).
 """
@@ -17,14 +17,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from kernel.scenario import Scenario
-from kernel.target_filter import UNKNOWN_VELOCITY
-from protocol.codec import encode
-from protocol.keys import Keys
-from protocol.messages import TargetMsg
-from protocol.transport import Transport
-from sim.mavlink_rover import MavlinkRover, RoverOptions, wall_beat
-from sim.world import World
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.kernel.target_filter import UNKNOWN_VELOCITY
+from cloverleaf.protocol.codec import encode
+from cloverleaf.protocol.keys import Keys
+from cloverleaf.protocol.messages import TargetMsg
+from cloverleaf.protocol.transport import Transport
+from cloverleaf.sim.ardupilot.rover import MavlinkRover, RoverOptions, wall_beat
+from cloverleaf.sim.truth.world import World
 
 SOURCES = ("mesh", "rover", "none")
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from kernel.units import m_s_to_cm_s, m_to_mm, ned_to_global_e7
-from sim.mavlink_telemetry import heartbeat_key
+from cloverleaf.protocol.mavlink.units import m_s_to_cm_s, m_to_mm, ned_to_global_e7
+from cloverleaf.sim.ardupilot.telemetry import heartbeat_key
 
 log = logging.getLogger(__name__)
 

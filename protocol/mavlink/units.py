@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from kernel.geodesy import geodetic_to_ned, ned_to_geodetic
+from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
 
 
 def ned_to_global_e7(north_m: float, east_m: float, home_lat_deg: float, home_lon_deg: float) -> tuple[int, int]:

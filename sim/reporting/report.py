@@ -4,9 +4,9 @@ on a map.
 Figures (matplotlib, PNG): paths with camera footprints and the first plan (paper
 Fig. 4–7, 9), controls against time (Fig. 6), each UAV's distance to the target with the
 in-view stretches bold (Fig. 8). The summary page lists the SPEC §7 figures, as Markdown
-(`report.md`) and as one self-contained HTML file (`report.html`, `sim.report_html`).
+(`report.md`) and as one self-contained HTML file (`report.html`, `sim.reporting.html`).
 `tracks.geojson` and `tracks.kml` put paths, first plans, footprints and target tracks on
-a map (`sim.geo_export`).
+a map (`sim.reporting.geo_export`).
 """
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from sim.geo_export import run_geojson, write_kml
-from sim.metrics import ranges_m
-from sim.plot import plot_run
-from sim.record import RunRecord, save_record
-from sim.report_html import write_html
-from sim.summary import summarize, view_matrix
+from cloverleaf.sim.reporting.geo_export import run_geojson, write_kml
+from cloverleaf.sim.reporting.html import write_html
+from cloverleaf.sim.reporting.metrics import ranges_m
+from cloverleaf.sim.reporting.plot import plot_run
+from cloverleaf.sim.reporting.record import RunRecord, save_record
+from cloverleaf.sim.reporting.summary import summarize, view_matrix
 
 
 def plot_controls(rec: RunRecord, path: Path) -> None:
