@@ -14,7 +14,12 @@ import ipaddress
 import json
 from pathlib import Path
 
-from cryptography import x509
+from cloverleaf.kernel.extras import missing_extra
+
+try:
+    from cryptography import x509
+except ImportError as exc:
+    raise missing_extra("cryptography", "cloverleaf certs (TLS)") from exc
 from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID

@@ -23,6 +23,7 @@ from cloverleaf.commands import (
     cmd_target,
 )
 from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.extras import MissingExtra
 from cloverleaf.kernel.tables import ScenarioError
 from cloverleaf.view_command import add_view_parser
 from cloverleaf.view_launch import add_launch_view_args
@@ -264,7 +265,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _setup_logging(args.log_level)
     try:
         return int(args.func(args))
-    except ScenarioError as exc:
+    except (ScenarioError, MissingExtra) as exc:
         print(f"cloverleaf: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

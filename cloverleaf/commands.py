@@ -28,6 +28,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cloverleaf.closed_loop import run_closed_loop
     from cloverleaf.sim.reporting.summary import summarize
 
+    check_outputs(args)
     scenario = load_scenario(args.scenario, scheme_names())
     if args.scheme:
         scenario = scenario.with_scheme(args.scheme, scheme_names())
@@ -38,6 +39,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n))
     _write_outputs(args, record, summarize(record, window=args.window))
     return 0
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Before a run: the figures it is asked for need the [report] extra (say so now, not after it)."""
+    if getattr(args, "plot", None) or getattr(args, "report", None):
+        import cloverleaf.sim.reporting.report  # noqa: F401
 
 
 def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
@@ -247,6 +254,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from cloverleaf.launch import Fault, LaunchConfig, LaunchError, launch
     from cloverleaf.sim.reporting.summary import summarize
 
+    check_outputs(args)
     faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.kernel.extras import missing_extra
 from cloverleaf.kernel.geodesy import ned_to_geodetic
 from cloverleaf.kernel.models import PSI, footprint_ne, target_in_view_cost
 from cloverleaf.kernel.plan import Plan
@@ -70,7 +71,10 @@ def _quaternion(roll: float, pitch: float, yaw_enu: float) -> tuple[float, float
 
 class LiveView:
     def __init__(self, scenario: Scenario, cfg: ViewConfig, transport: Transport) -> None:
-        import foxglove
+        try:
+            import foxglove
+        except ImportError as exc:
+            raise missing_extra("foxglove", "the live view") from exc
         from foxglove.channels import GeoJsonChannel, LocationFixChannel, PoseInFrameChannel, SceneUpdateChannel
 
         self.fg, self.scenario, self.cfg, self.transport = foxglove, scenario, cfg, transport

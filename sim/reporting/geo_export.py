@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.kernel.extras import missing_extra
 from cloverleaf.kernel.geodesy import ned_to_geodetic_arrays
 from cloverleaf.kernel.models import footprint_ne
 from cloverleaf.sim.reporting.plot import mark_indices
@@ -75,7 +76,10 @@ def _signed_area(ring: list[list[float]]) -> float:
 
 
 def write_kml(rec: RunRecord, path: str | Path) -> None:
-    import simplekml  # deferred: only reports need it
+    try:
+        import simplekml  # deferred: only reports need it
+    except ImportError as exc:
+        raise missing_extra("simplekml", "the report's KML") from exc
 
     s = rec.scenario
     start = s.start_unix_s if s.start_unix_s is not None else 0.0  # no start_utc: times from the Unix epoch

@@ -12,6 +12,8 @@ import html
 import re
 from pathlib import Path
 
+from cloverleaf.kernel.extras import missing_extra
+
 STYLE = ("body{font-family:system-ui,sans-serif;max-width:60em;margin:2em auto;padding:0 1em;color:#222}"
          "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.25em .6em;text-align:left}"
          "th{background:#eee}img{max-width:100%}")
@@ -28,7 +30,10 @@ def _embed(page: str, base: Path) -> str:
 
 
 def write_html(markdown_page: Path, title: str) -> Path:
-    import markdown  # deferred: only reports need it
+    try:
+        import markdown  # deferred: only reports need it
+    except ImportError as exc:
+        raise missing_extra("markdown", "the report's HTML page") from exc
 
     body = markdown.markdown(markdown_page.read_text(), extensions=["tables"])
     page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"

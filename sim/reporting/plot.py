@@ -10,7 +10,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+from cloverleaf.kernel.extras import missing_extra
+
+try:
+    import matplotlib
+except ImportError as exc:
+    raise missing_extra("matplotlib", "plotting a run") from exc
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt

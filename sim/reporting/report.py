@@ -15,7 +15,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+from cloverleaf.kernel.extras import missing_extra
+
+try:
+    import matplotlib
+except ImportError as exc:
+    raise missing_extra("matplotlib", "cloverleaf report") from exc
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt

@@ -22,9 +22,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from cloverleaf.kernel.extras import missing_extra
 from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
 from cloverleaf.sim.truth.inner_loop import InnerLoop6Dof, LoopGains, Sensed, Setpoints
 
@@ -46,9 +48,16 @@ class Attitude:
     yaw_rad: float
 
 
-def available_models() -> list[str]:
-    import jsbsim  # deferred: only flight-model runs need it
+def _jsbsim() -> Any:
+    try:
+        import jsbsim  # deferred: only flight-model runs need it
+    except ImportError as exc:
+        raise missing_extra("jsbsim", "a JSBSim airframe") from exc
+    return jsbsim
 
+
+def available_models() -> list[str]:
+    jsbsim = _jsbsim()
     root = Path(jsbsim.get_default_root_dir()) / "aircraft"
     return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.xml").exists())
 
@@ -57,12 +66,11 @@ class JsbsimAirframe:
     def __init__(self, model: str, home: tuple[float, float, float], x0: np.ndarray, alt_m: float,
                  wind_ne_m_s: tuple[float, float], gains: LoopGains, turbulence: str = "none",
                  rate_hz: float = 120.0, seed: int = 0) -> None:
-        import jsbsim  # deferred: only flight-model runs need it
-
+        jsbsim = _jsbsim()
         self.home = home
         self.wind_ne = (float(wind_ne_m_s[0]), float(wind_ne_m_s[1]))
         self.dt = 1.0 / rate_hz
-        jsbsim.FGJSBBase().debug_lvl = 0  # type: ignore[no-untyped-call]  # no start-up banner
+        jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)
         if not fdm.load_model(model):
