@@ -18,6 +18,7 @@ import numpy as np
 
 from cloverleaf.kernel.clock import MissionClock, parse_utc
 from cloverleaf.kernel.config import Fence, PlannerConfig, Weights
+from cloverleaf.kernel.file_limits import MAX_DEPTH, SCENARIO_MAX_BYTES, check_depth, read_limited
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
 from cloverleaf.kernel.scenario_tables import (
     camera_table,
@@ -272,16 +273,14 @@ def _portable(data: dict[str, Any], base: Path) -> dict[str, Any]:
 
 def load_scenario(path: str | Path, schemes: Sequence[str] | None = None) -> Scenario:
     path = Path(path)
+    raw = read_limited(path, SCENARIO_MAX_BYTES, "scenario file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
+        data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason})") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
-    except OSError as exc:  # unreadable: permissions, a broken link, an I/O error
-        raise ScenarioError(f"{path}: cannot be read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested inline tables and arrays recursively
+        raise ScenarioError(f"{path}: tables and arrays nested deeper than {MAX_DEPTH} levels") from None
+    check_depth(data, str(path))
     return parse_scenario(data, str(path), schemes)

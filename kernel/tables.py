@@ -15,7 +15,8 @@ class ScenarioError(ValueError):
 
 # Names that become file names and key-expression chunks (vehicle and target ids, mission
 # names): no path separators, no wildcards, nothing a shell or Zenoh would read specially.
-NAME_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+# \A...\Z, not ^...$: `$` also matches before a trailing newline ("uav1\n" would pass)
+NAME_RE = re.compile(r"\A[A-Za-z0-9_-]{1,64}\Z")
 NAME_RULE = "1-64 characters of [A-Za-z0-9_-]"
 
 
@@ -77,6 +78,8 @@ class Table:
         value = self.data[key]
         if not isinstance(value, str) or not value:
             raise self.error(key, f"must be a non-empty string, got {value!r}")
+        if not value.isprintable():  # NUL, control and bidirectional-override characters print as lies
+            raise self.error(key, f"must be printable text, got {value!r}")
         if choices and value not in choices:
             raise self.error(key, f"must be one of {list(choices)}, got {value!r}")
         return value

@@ -11,6 +11,7 @@ path is linear; before the first and after the last it stands still.
 from __future__ import annotations
 
 import csv
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from cloverleaf.kernel.clock import MissionClock, parse_utc
+from cloverleaf.kernel.file_limits import TRACK_MAX_BYTES, read_limited
 from cloverleaf.kernel.geodesy import geodetic_to_ned
 from cloverleaf.kernel.tables import ScenarioError
 
@@ -50,7 +52,8 @@ def _time(value: Any, column: str, clock: MissionClock | None, where: str) -> fl
 
 
 def _rows_csv(path: Path) -> tuple[str, list[tuple[Any, float, float]]]:
-    with path.open(newline="", encoding="utf-8") as fh:
+    text = read_limited(path, TRACK_MAX_BYTES, "track file").decode("utf-8")
+    with io.StringIO(text, newline="") as fh:
         reader = csv.DictReader(fh)
         names = reader.fieldnames or []
         column = "t_s" if "t_s" in names else "utc" if "utc" in names else ""
@@ -60,7 +63,7 @@ def _rows_csv(path: Path) -> tuple[str, list[tuple[Any, float, float]]]:
 
 
 def _rows_geojson(path: Path) -> tuple[str, list[tuple[Any, float, float]]]:
-    doc = json.loads(path.read_text(encoding="utf-8"))
+    doc = json.loads(read_limited(path, TRACK_MAX_BYTES, "track file").decode("utf-8"))
     feats = doc.get("features", [doc]) if isinstance(doc, dict) else []
     rows: list[tuple[Any, float, float]] = []
     column = ""
@@ -94,7 +97,7 @@ def load_track(path: str | Path, home_lat_deg: float, home_lon_deg: float,
         raise
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such track file") from None
-    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, RecursionError) as exc:
         raise ScenarioError(f"{path}: not a readable track: {type(exc).__name__}: {exc}") from None
     if len(t) == 0:
         raise ScenarioError(f"{path}: the track has no points")
