@@ -297,6 +297,6 @@ def cmd_prepare(args: argparse.Namespace) -> int:
             if cfg in seen:
                 continue
             seen.add(cfg)
-            Planner(cfg)
+            Planner(cfg).solvers.wait_compiled()  # prepare is for waiting: the compiled library, now
         print(f"{path}: {len(scenario.vehicles)} planner(s) ready in {time.perf_counter() - start:.1f} s")
     return 0
