@@ -1,4 +1,4 @@
-"""The objective (SPEC §4), written once: the stage cost of one aircraft against its peers
+"""The objective (docs/design.md §4), written once: the stage cost of one aircraft against its peers
 (the per-agent planner) and of the whole team (the central joint NLP), from the same terms.
 
     L = accel (a/a_max)^2 + bank (phi/phi_max)^2 + distance (d/distance_scale_m)^2

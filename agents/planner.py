@@ -126,7 +126,7 @@ class Planner:
         seg, alt, a_max, bank_max = ks[:_HEAD]
         w = Weights.unpack(ks[_W0:_C0])
         cam = Camera.unpack(ks[_C0:_S0])
-        if cfg.camera.pitch_rad == 0:  # SPEC's level camera: a literal 0, not a parameter
+        if cfg.camera.pitch_rad == 0:  # docs/design.md §3's level camera: a literal 0, not a parameter
             cam = replace(cam, pitch_rad=0.0)
         sur = Surrogate.unpack(ks[_S0:])
 

@@ -1,4 +1,4 @@
-"""Run summaries as people read them: the SPEC §7 table and the membership changes."""
+"""Run summaries as people read them: the docs/design.md §7 table and the membership changes."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from typing import Any
 
 
 def format_summary(summary: dict[str, Any]) -> str:
-    """A human-readable table of the SPEC §7 figures."""
+    """A human-readable table of the docs/design.md §7 figures."""
 
     def f(v: Any, fmt: str = ".3f") -> str:
         return "—" if v is None else format(v, fmt)

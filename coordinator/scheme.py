@@ -1,4 +1,4 @@
-"""What a coordination scheme is (SPEC §6): the rules of who plans, in which round,
+"""What a coordination scheme is (docs/design.md §6): the rules of who plans, in which round,
 against whose plans — asked alike by the one-process loop, the agents and the simulator.
 
 A cycle is one replan instant; it has `n_rounds` rounds. In each round every agent

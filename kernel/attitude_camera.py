@@ -1,9 +1,9 @@
 """The camera seen through the full attitude (NumPy only): the simulator's truth.
 
-The planner's camera (`kernel.models`) turns by heading then roll, pitch zero (SPEC §3).
+The planner's camera (`kernel.models`) turns by heading then roll, pitch zero (docs/design.md §3).
 A real airframe also pitches, and its nose points along its body, not along the air
 velocity. Here the line of sight goes into the body frame by yaw, pitch and roll
-(r_b = R_x(φ) R_y(θ) R_z(ψ) r_n), with the camera fixed to the body as SPEC §3 says, at
+(r_b = R_x(φ) R_y(θ) R_z(ψ) r_n), with the camera fixed to the body as docs/design.md §3 says, at
 the aircraft's actual height. With θ = 0 and ψ the heading this is the planner's model.
 """
 

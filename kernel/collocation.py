@@ -1,4 +1,4 @@
-"""Hermite–Simpson direct collocation (paper eq. 3–9, SPEC §5), as pure functions.
+"""Hermite–Simpson direct collocation (paper eq. 3–9, docs/design.md §5), as pure functions.
 
 States are cubic Hermite polynomials between equally spaced nodes, controls are linear.
 The same formulas serve the NLP (CasADi symbols) and plan evaluation (NumPy), so a peer

@@ -17,7 +17,7 @@ from cloverleaf.kernel.models import Camera, Limits, Packed, Surrogate
 
 @dataclass(frozen=True, kw_only=True)
 class Weights(Packed):
-    """Objective weights (SPEC §4); each term is normalised so 1.0 means 'at the limit'.
+    """Objective weights (docs/design.md §4); each term is normalised so 1.0 means 'at the limit'.
 
     L = accel (a/a_max)^2 + bank (phi/phi_max)^2 + distance (d/distance_scale_m)^2
         + view * sum_targets J_tiv,team + overlap * sum_targets I(J_own) I(J_peers)

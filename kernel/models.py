@@ -2,7 +2,7 @@
 
 Every function here takes either CasADi symbols or NumPy arrays and returns the same
 kind. NumPy inputs may carry extra trailing axes (e.g. a state of shape (4, n)), so the
-metrics can evaluate whole runs at once. Frames and units follow SPEC §1: NED about the
+metrics can evaluate whole runs at once. Frames and units follow docs/design.md §1: NED about the
 home point, metres, seconds, radians; heading from North clockwise; bank right-wing-down.
 """
 
@@ -81,7 +81,7 @@ class Camera(Packed):
     width_px: float = 2048.0
     height_px: float = 1536.0
     focal_px: float = 2048.0 * 5.8 / 5.76
-    # The body pitch the planner assumes (nose up > 0): 0 is SPEC's level model; a real
+    # The body pitch the planner assumes (nose up > 0): 0 is the level model of docs/design.md §3; a real
     # airframe flies at its trim angle of attack, which tilts a body-fixed camera back.
     pitch_rad: float = 0.0
 
@@ -90,7 +90,7 @@ class Camera(Packed):
 
 
 def aircraft_rhs(x: Any, u: Any, wind_ne: Any) -> Any:
-    """Constant-altitude kinematics with wind (SPEC §2, paper eq. 10/14)."""
+    """Constant-altitude kinematics with wind (docs/design.md §2, paper eq. 10/14)."""
     sym = _is_symbolic(x, u, wind_ne)
     cos, sin, tan = (ca.cos, ca.sin, ca.tan) if sym else (np.cos, np.sin, np.tan)
     speed, heading, bank = x[V], x[PSI], u[BANK]
@@ -129,8 +129,8 @@ def rk4_step(x: np.ndarray, u_of_t: Any, t_s: float, dt_s: float, wind_ne: np.nd
 
 def line_of_sight_body(x: Any, bank_rad: Any, alt_m: Any, target_ne_m: Any,
                        pitch_rad: Any = 0.0) -> tuple[Any, Any, Any]:
-    """Aircraft-to-target vector in the body frame: R_x(bank) R_z(heading) r_ned (SPEC §3),
-    or R_x(bank) R_y(pitch) R_z(heading) r_ned with a pitch (a literal 0 keeps SPEC's form)."""
+    """Aircraft-to-target vector in the body frame: R_x(bank) R_z(heading) r_ned (docs/design.md §3),
+    or R_x(bank) R_y(pitch) R_z(heading) r_ned with a pitch (a literal 0 keeps the form of docs/design.md §3)."""
     sym = _is_symbolic(x, bank_rad, alt_m, target_ne_m, pitch_rad)
     cos, sin = (ca.cos, ca.sin) if sym else (np.cos, np.sin)
     d_n = target_ne_m[0] - x[N]

@@ -46,7 +46,7 @@ class VehicleSpec:
     heading_rad: float
     limits: Limits = field(default_factory=Limits)
     camera: Camera = field(default_factory=Camera)
-    # what flies it in the simulator: "kinematic" (SPEC §2) or "jsbsim:<aircraft>", a 6-DOF
+    # what flies it in the simulator: "kinematic" (docs/design.md §2) or "jsbsim:<aircraft>", a 6-DOF
     # JSBSim model under an ArduPlane-like inner loop (sim.truth.jsbsim_airframe)
     airframe: str = "kinematic"
 

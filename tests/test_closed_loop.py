@@ -24,13 +24,13 @@ def test_case1_fast_target_stays_in_view(scenario_dir):
 
 def test_case2_cloverleaf(scenario_dir):
     _, out = run(scenario_dir, "case2")
-    assert out["coverage"] >= 0.45  # SPEC §7
+    assert out["coverage"] >= 0.45  # docs/design.md §8
     assert out["max_range_m"] < 250.0  # it stays over the target once there
 
 
 def test_case3_slow_target_floor(scenario_dir):
     rec, out = run(scenario_dir, "case3")
-    # SPEC §7: clipped at stall an independent implementation reaches 0.872; floor 0.86
+    # docs/design.md §8: clipped at stall an independent implementation reaches 0.872; floor 0.86
     assert out["coverage"] >= 0.86
     # midpoint speed limits on: the plans never ask for less than stall, so the
     # simulator (almost) never has to hold the speed up

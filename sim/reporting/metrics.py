@@ -1,4 +1,4 @@
-"""SPEC §7 figures from a recorded run, always with the exact J_tiv indicator."""
+"""docs/design.md §7 figures from a recorded run, always with the exact J_tiv indicator."""
 
 from __future__ import annotations
 

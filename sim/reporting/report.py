@@ -3,7 +3,7 @@ on a map.
 
 Figures (matplotlib, PNG): paths with camera footprints and the first plan (paper
 Fig. 4–7, 9), controls against time (Fig. 6), each UAV's distance to the target with the
-in-view stretches bold (Fig. 8). The summary page lists the SPEC §7 figures, as Markdown
+in-view stretches bold (Fig. 8). The summary page lists the docs/design.md §7 figures, as Markdown
 (`report.md`) and as one self-contained HTML file (`report.html`, `sim.reporting.html`).
 `tracks.geojson` and `tracks.kml` put paths, first plans, footprints and target tracks on
 a map (`sim.reporting.geo_export`).

@@ -1,4 +1,4 @@
-"""The SPEC §7 summary of a run record (exact indicator, sampled at the simulator step).
+"""The docs/design.md §7 summary of a run record (exact indicator, sampled at the simulator step).
 
 Every target is reported on its own (`targets: {id: {coverage, overlap, first_sight_s,
 max_range_m}}`, each from that target's own first sight); the team's `coverage` and
@@ -46,7 +46,7 @@ def _median_p95(values: list[float]) -> dict[str, float | None]:
 
 
 def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict[str, Any]:
-    """The SPEC §7 figures (exact indicator, sampled at the simulator step)."""
+    """The docs/design.md §7 figures (exact indicator, sampled at the simulator step)."""
     all_views = [view_matrix(rec, j) for j in range(len(rec.scenario.targets))]
     targets = {spec.id: _target_figures(rec, j, v)
                for j, (spec, v) in enumerate(zip(rec.scenario.targets, all_views, strict=True))}
