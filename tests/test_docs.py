@@ -124,6 +124,17 @@ def test_cited_design_sections_exist():
     assert cited and not missing, "; ".join(missing)
 
 
+@pytest.mark.parametrize("page, after", [("README.md", "## Using it"), ("docs/design.md", "## 11.")])
+def test_the_scenario_examples_load(tmp_path, page, after):
+    from cloverleaf.kernel.scenario import load_scenario
+
+    text = (ROOT / page).read_text()
+    block = text[text.index("```toml", text.index(after)) + len("```toml"):]
+    path = tmp_path / "example.toml"
+    path.write_text(block[: block.index("```")])
+    assert load_scenario(path).name == "case4"
+
+
 def test_license_is_mit():
     text = (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License") and "the cloverleaf authors" in text
