@@ -1,0 +1,108 @@
+"""Plausibility at the door: a well-formed message that says the impossible for the mission
+is refused and counted by reason; what a real mission sends passes."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from _messages import samples
+
+from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.scenario import load_scenario
+from cloverleaf.protocol.codec import encode
+from cloverleaf.protocol.door import Bounds, Door
+from cloverleaf.protocol.inbox import Inbox
+from cloverleaf.protocol.keys import Keys
+
+
+@pytest.fixture(scope="module")
+def bounds(scenario_dir):
+    return Bounds.for_scenario(load_scenario(scenario_dir / "case4.toml", scheme_names()))
+
+
+def test_the_bounds_follow_the_scenario(bounds):
+    assert bounds.team == ("uav1", "uav2") and bounds.targets == ("tgt1",)
+    assert 2_000 < bounds.radius_m < 100_000  # 100 s at 27 m/s from a few hundred metres out, and margins
+    assert bounds.airspeed_max_m_s == pytest.approx(2 * 26.822)
+
+
+def test_what_a_mission_sends_passes(bounds):
+    door = Door(bounds, lambda: 12.0)
+    for name, msg in samples().items():
+        if name == "tick":
+            msg = dataclasses.replace(msg, t_s=14.0, cycle=7)
+        assert door.check(msg) is None, name
+
+
+def refused(bounds, msg, now=10.0):
+    return Door(bounds, lambda: now).check(msg)
+
+
+def test_time_and_sequence_cannot_be_hijacked(bounds):
+    s = samples()
+    assert refused(bounds, dataclasses.replace(s["target"], t_s=1e9)) == "time outside the mission"
+    assert refused(bounds, dataclasses.replace(s["state"], t_s=1e9)) == "time outside the mission"
+    assert refused(bounds, dataclasses.replace(s["state"], t_s=90.0), now=10.0) == "time far from the mission clock"
+    assert refused(bounds, dataclasses.replace(s["plan"], seq=2**62 - 1)) == "sequence number beyond any sender's count"
+    assert refused(bounds, dataclasses.replace(s["status"], seq=-1)) is not None
+
+
+def test_finite_nonsense_is_refused(bounds):
+    s = samples()
+    huge = dataclasses.replace(s["plan"], states=np.full((11, 4), 1e300))
+    assert refused(bounds, huge) == "position beyond the mission's reach"
+    fast = s["plan"].states.copy()
+    fast[3, 2] = 400.0
+    assert refused(bounds, dataclasses.replace(s["plan"], states=fast)) == "airspeed beyond the airframes'"
+    assert refused(bounds, dataclasses.replace(s["target"], pos_ne_m=(1e300, 0.0))) == \
+        "position beyond the mission's reach"
+    assert refused(bounds, dataclasses.replace(s["target"], vel_ne_m_s=(1e300, 0.0))) == \
+        "target faster than any target"
+    assert refused(bounds, dataclasses.replace(s["state"], state=np.array([1e300, 0.0, 20.0, 0.0]))) == \
+        "position beyond the mission's reach"
+    assert refused(bounds, dataclasses.replace(s["state"], bank_rad=3.0)) == "bank beyond a knife edge"
+    assert refused(bounds, dataclasses.replace(s["state"], vehicle="uav9")) == "state of a vehicle not in the team"
+    assert refused(bounds, dataclasses.replace(s["plan"], sender="uav9")) == "plan from a vehicle not in the team"
+
+
+def test_only_the_simulator_ends_the_mission_and_only_at_its_end(bounds):
+    tick = samples()["tick"]
+    assert refused(bounds, dataclasses.replace(tick, t_s=0.0, cycle=0, final=True), now=0.0) == \
+        "final tick before the mission's end"
+    assert refused(bounds, dataclasses.replace(tick, t_s=100.0, cycle=0, final=True), now=98.0) is None
+    assert refused(bounds, dataclasses.replace(tick, sender="uav1")) == "tick from someone other than the simulator"
+
+
+def test_a_tick_cycle_is_the_next_one(bounds):
+    tick = samples()["tick"]
+    door = Door(bounds, lambda: 14.0)
+    assert door.admit(dataclasses.replace(tick, t_s=14.0, cycle=7))
+    assert not door.admit(dataclasses.replace(tick, t_s=14.0, cycle=10**9))
+    assert door.refused["tick cycle inconsistent with its time"] == 1
+    assert not door.admit(dataclasses.replace(tick, t_s=20.0, cycle=10))  # consistent, but skips two
+    assert door.refused["tick cycle not the next one"] == 1
+    assert door.admit(dataclasses.replace(tick, t_s=16.0, cycle=8))
+
+
+def test_the_inbox_counts_every_drop_by_reason(bounds):
+    keys = Keys("m")
+    got = []
+    inbox = Inbox(keys, lambda k, m: got.append(m) or True, door=Door(bounds, lambda: 12.0))
+    s = samples()
+    inbox.handle(keys.state("uav2"), encode(s["state"]))
+    inbox.handle(keys.state("uav2"), encode(dataclasses.replace(s["state"], t_s=1e9)))
+    inbox.handle(keys.state("uav1"), encode(s["state"]))  # a state of uav2 on uav1's key
+    inbox.handle(keys.state("uav2"), b"\x00garbage")
+    assert len(got) == 1 and inbox.dropped == 3
+    assert inbox.refused == {"implausible: time outside the mission": 1, "on a key not its own": 1, "malformed": 1}
+
+
+def test_a_flood_on_one_key_is_cut_before_the_queue(bounds):
+    keys = Keys("m")
+    inbox = Inbox(keys, lambda k, m: True)
+    payload = encode(samples()["plan"])
+    for _ in range(5000):
+        inbox.put(keys.plan("uav1"), payload)
+    inbox.put(keys.tick(), encode(samples()["tick"]))  # another key is not crowded out
+    assert inbox.refused["rate limit"] > 4000 and inbox.refused["queue full"] == 0
+    assert inbox._queue.qsize() < 1000
