@@ -97,14 +97,16 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     and answer queries only for its own plan key (a late joiner cannot be handed a forged
     plan), and only the simulator may put states, target fixes and ticks — besides a target
     source `source-<id>` on its target's fixes and a detector `detector-<id>` on its
-    detections; a `viewer` may only read."""
-    reading = ["declare_subscriber", "query", "liveliness_token", "declare_liveliness_subscriber",
-               "liveliness_query"]
+    detections; a `viewer` may only read. A liveliness token says "I am here": each agent
+    may declare only its own (`alive/<id>`), nobody else any, so no certificate can keep a
+    dead agent in the team."""
+    reading = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
     rules = [
         {"id": "read", "permission": "allow", "flows": ["ingress", "egress"], "messages": reading,
          "key_exprs": ["cloverleaf/**", "@/**"]},
         {"id": "deliver", "permission": "allow", "flows": ["egress"],
-         "messages": ["put", "delete", "declare_queryable", "reply"], "key_exprs": ["cloverleaf/**", "@/**"]},
+         "messages": ["put", "delete", "declare_queryable", "reply", "liveliness_token"],
+         "key_exprs": ["cloverleaf/**", "@/**"]},
         {"id": "answer-admin", "permission": "allow", "flows": ["ingress"], "messages": ["declare_queryable", "reply"],
          "key_exprs": ["@/**"]},
         {"id": "sim-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
@@ -128,9 +130,11 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
                       "key_exprs": [f"cloverleaf/*/plan/{a}", f"cloverleaf/*/status/{a}"]})
         rules.append({"id": f"{a}-answers", "permission": "allow", "flows": ["ingress"],
                       "messages": ["declare_queryable", "reply"], "key_exprs": [f"cloverleaf/*/plan/{a}"]})
+        rules.append({"id": f"{a}-alive", "permission": "allow", "flows": ["ingress"],
+                      "messages": ["liveliness_token"], "key_exprs": [f"cloverleaf/*/alive/{a}"]})
         subjects.append({"id": a, "cert_common_names": [a]})
-        policies.append({"id": a, "rules": ["read", "deliver", "answer-admin", f"{a}-writes", f"{a}-answers"],
-                         "subjects": [a]})
+        policies.append({"id": a, "rules": ["read", "deliver", "answer-admin", f"{a}-writes", f"{a}-answers",
+                                            f"{a}-alive"], "subjects": [a]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 

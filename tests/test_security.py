@@ -13,7 +13,7 @@ from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport, m
 @pytest.fixture(scope="module")
 def pki(tmp_path_factory):
     root = tmp_path_factory.mktemp("pki")
-    good = make_mission_certs(root / "mission", ["sim", "uav1", "uav2"])
+    good = make_mission_certs(root / "mission", ["sim", "uav1", "uav2", "viewer"])
     other = make_mission_certs(root / "other", ["uav1"])  # same names, another CA
     return good, other
 
@@ -23,7 +23,7 @@ def router(pki):
     good, _ = pki
     ep = f"tls/127.0.0.1:{free_port()}"
     r = ZenohTransport(ZenohSettings(mode="router", listen=(ep,), tls_dir=str(good), tls_name="sim",
-                                     acl=mission_acl(["uav1", "uav2"])))
+                                     acl=mission_acl(["uav1", "uav2", "viewer"])))
     yield ep
     r.close()
 
@@ -110,3 +110,24 @@ def test_target_sources_and_detectors_may_put_only_on_their_own_target():
     pol = {p["id"]: p["rules"] for p in acl["policies"]}
     assert pol["source-tgt1"] == ["read", "deliver", "source-tgt1-writes"]  # no plan, status or answers
     assert puts["uav1-writes"] == ["cloverleaf/*/plan/uav1", "cloverleaf/*/status/uav1"]
+
+
+def test_only_an_agent_holds_its_own_liveliness(pki, router):
+    """Neither the read-only viewer nor another agent can keep uav2 in the team."""
+    good, _ = pki
+    sim, viewer, u1 = client(router, good, "sim"), client(router, good, "viewer"), client(router, good, "uav1")
+    try:
+        seen = []
+        sim.watch_liveliness("cloverleaf/m/alive/*", lambda k, alive: seen.append((k, alive)))
+        time.sleep(0.5)
+        viewer.declare_token("cloverleaf/m/alive/uav2")
+        u1.declare_token("cloverleaf/m/alive/uav2")
+        u1.declare_token("cloverleaf/m/alive/uav1")
+        deadline = time.monotonic() + 3
+        while not seen and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        assert seen == [("cloverleaf/m/alive/uav1", True)]
+    finally:
+        for c in (sim, viewer, u1):
+            c.close()
