@@ -7,12 +7,13 @@ from cloverleaf.agents.link import LinkContext, LinkHealth, VehicleLink
 from cloverleaf.agents.links import LINKS, open_link
 from cloverleaf.agents.node import AgentNode
 from cloverleaf.agents.planner import Planner, PlanResult
-from cloverleaf.agents.runtime import PlanningAgent, loiter_plan
+from cloverleaf.agents.runtime import CentralAgent, PlanningAgent, loiter_plan
 
 __all__ = [
     "LINKS",
     "AgentConfig",
     "AgentNode",
+    "CentralAgent",
     "CentralPlanner",
     "JointResult",
     "LinkContext",

@@ -45,6 +45,7 @@ class JointResult:
     iterations: int
     solve_time_s: float
     plans: dict[str, Plan]
+    max_defect: float = float("inf")  # the largest collocation defect of the solution (inf: none)
 
 
 class CentralPlanner:
@@ -74,10 +75,12 @@ class CentralPlanner:
         m = first.samples_per_segment
         quad = simpson_weights(n, 1.0, m)
         rows: list[Any] = []  # defects, then any midpoint speed rows
+        defects: list[Any] = []
         lbg, ubg, grids = [], [], []
         for v, c in enumerate(cfgs):
             tr = transcribe(ca.horzcat(x0[:, v], Xf[v]), Us[v], wind, seg, m)
             rows += tr.defects
+            defects += tr.defects
             lbg.append(np.zeros(NX * n))
             ubg.append(np.zeros(NX * n))
             if c.midpoint_speed_limits:
@@ -117,6 +120,7 @@ class CentralPlanner:
             ubs += [ux, uu]
         self._lbw, self._ubw = np.concatenate(lbs), np.concatenate(ubs)
         self.n_variables = int(dec.numel())
+        self._defect_fn = ca.Function("central_defects", [dec, par], [ca.veccat(*defects)])
 
     def solve(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: Sequence[TargetTrack], wind_ne: np.ndarray,
               warm: dict[str, Plan] | None = None) -> JointResult:
@@ -153,4 +157,6 @@ class CentralPlanner:
         if success and out.sol is not None:
             self._last = (w_opt, np.asarray(out.sol["lam_x"]).ravel(), np.asarray(out.sol["lam_g"]).ravel())
         cost = float(out.sol["f"]) if out.sol is not None else float("inf")
-        return JointResult(success, out.status, cost, out.iterations, out.solve_time_s, plans)
+        max_defect = (float(np.max(np.abs(np.asarray(self._defect_fn(w_opt, par))))) if np.all(np.isfinite(w_opt))
+                      else float("inf"))
+        return JointResult(success, out.status, cost, out.iterations, out.solve_time_s, plans, max_defect)

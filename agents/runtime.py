@@ -1,6 +1,8 @@
-"""The planning side of one agent: solve, keep the last good plan, fall back honestly.
+"""The planning side of an agent: solve, keep the last good plan, fall back honestly.
 
-Independent of transport and clock: the one-process loop and the agent process both
+`PlanningAgent` plans one aircraft; `CentralAgent` plans every aircraft in one joint
+solve (the central scheme). Both follow one fallback rule (`after_failure`). They are
+independent of transport and clock: the one-process loop and the agent process both
 call `replan` with the current state and whatever peer plans they hold.
 """
 
@@ -11,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cloverleaf.agents.central import CentralPlanner, JointResult
 from cloverleaf.agents.planner import Planner, PlanResult
 from cloverleaf.kernel.config import PlannerConfig
 from cloverleaf.kernel.models import V, rk4_step
@@ -55,27 +58,87 @@ class PlanningAgent:
             self.consecutive_failures = 0
             self.loitering = False
             return res.plan
-        self.stats.failed_solves += 1
         self.consecutive_failures += 1
-        if self.last_good is not None and self.last_good.end_s >= t0_s + self.replan_s:
-            self.stats.fallbacks += 1
+        then = after_failure(self.stats, self.consecutive_failures, self.last_good is not None
+                             and self.last_good.end_s >= t0_s + self.replan_s, res.max_defect)
+        if then == LAST_GOOD:
+            assert self.last_good is not None
             log.warning("%s t=%.1fs solve failed (%s); flying last good plan from t=%.1fs",
                         self.vehicle_id, t0_s, res.status, self.last_good.start_s)
             return self.last_good
-        if self.consecutive_failures >= SAFE_LOITER_AFTER or not np.isfinite(res.max_defect) or res.max_defect > 1e-2:
-            self.stats.safe_loiters += 1
+        if then == LOITER:
             self.loitering = True
             log.warning("%s t=%.1fs %d failed solves in a row and no good plan left: safe loiter",
                         self.vehicle_id, t0_s, self.consecutive_failures)
             return loiter_plan(np.nan_to_num(x0), t0_s, res.plan.t_s - res.plan.t_s[0], wind_ne, self.cfg)
-        self.stats.unconverged += 1
         log.warning("%s t=%.1fs solve failed (%s) and no good plan covers the next %.1fs; "
                     "flying the unconverged iterate (max defect %.3g)",
                     self.vehicle_id, t0_s, res.status, self.replan_s, res.max_defect)
         return res.plan
 
-
 SAFE_LOITER_AFTER = 3  # consecutive failed solves before giving up on the optimiser
+LAST_GOOD, LOITER, ITERATE = "last good", "loiter", "iterate"
+
+
+def after_failure(stats: SolveStats, failures: int, last_good_covers: bool, max_defect: float) -> str:
+    """What to fly after a failed solve (counted in `stats`): the last good plan while it
+    covers the next replan period; else, after `SAFE_LOITER_AFTER` failures in a row or
+    with an iterate far from flyable, a safe loiter; else the unconverged iterate."""
+    stats.failed_solves += 1
+    if last_good_covers:
+        stats.fallbacks += 1
+        return LAST_GOOD
+    if failures >= SAFE_LOITER_AFTER or not np.isfinite(max_defect) or max_defect > 1e-2:
+        stats.safe_loiters += 1
+        return LOITER
+    stats.unconverged += 1
+    return ITERATE
+
+
+class CentralAgent:
+    """The joint solve of every aircraft (`cfgs`: each one's planner configuration), with
+    the one agent's fallback rule: after a failed solve it starts cold, flies the last
+    good plans while they all cover the next replan period, else loiters safely (every
+    aircraft) or flies the unconverged iterate. More than four aircraft solve uncompiled
+    (the joint NLP's C code would take long to build)."""
+
+    def __init__(self, cfgs: dict[str, PlannerConfig], replan_s: float, planner: CentralPlanner | None = None) -> None:
+        self.cfgs = cfgs
+        self.replan_s = replan_s
+        self.planner = planner if planner is not None else CentralPlanner(cfgs, compiled=len(cfgs) <= 4)
+        self.last_good: dict[str, Plan] | None = None
+        self.last_result: JointResult | None = None
+        self.stats = SolveStats()
+        self.consecutive_failures = 0
+        self.loitering = False
+
+    def replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: Sequence[TargetTrack],
+               wind_ne: np.ndarray) -> dict[str, Plan]:
+        warm = self.last_good if self.consecutive_failures == 0 else None
+        res = self.planner.solve(x0s, t0_s, list(tracks), wind_ne, warm=warm)
+        self.last_result = res
+        st = self.stats
+        st.replans += 1
+        st.solve_times_s.append(res.solve_time_s)
+        st.iterations.append(res.iterations)
+        if res.success:
+            self.last_good = res.plans
+            self.consecutive_failures = 0
+            self.loitering = False
+            return res.plans
+        self.consecutive_failures += 1
+        covers = self.last_good is not None and min(p.end_s for p in self.last_good.values()) >= t0_s + self.replan_s
+        then = after_failure(st, self.consecutive_failures, covers, res.max_defect)
+        log.warning("central t=%.1fs joint solve failed (%s): %s", t0_s, res.status,
+                    {LAST_GOOD: "flying the last good plans", LOITER: "safe loiter",
+                     ITERATE: "flying the unconverged iterate"}[then])
+        if then == LAST_GOOD and self.last_good is not None:
+            return self.last_good
+        if then == LOITER:
+            self.loitering = True
+            return {vid: loiter_plan(np.nan_to_num(x0s[vid]), t0_s, p.t_s - p.t_s[0], wind_ne, self.cfgs[vid])
+                    for vid, p in res.plans.items()}
+        return res.plans
 
 
 def loiter_plan(x0: np.ndarray, t0_s: float, offsets_s: np.ndarray, wind_ne: np.ndarray, cfg: PlannerConfig,

@@ -10,15 +10,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 
-import numpy as np
-
-from cloverleaf.agents.central import CentralPlanner
-from cloverleaf.agents.runtime import PlanningAgent
+from cloverleaf.agents.runtime import CentralAgent, PlanningAgent
 from cloverleaf.coordinator import make_scheme
 from cloverleaf.coordinator.assignment import pull_weights, team_assigner
 from cloverleaf.kernel.plan import Plan, TargetTrack
 from cloverleaf.kernel.scenario import Scenario
-from cloverleaf.kernel.stats import SolveStats
 from cloverleaf.sim.reporting.record import Recorder, RunRecord
 from cloverleaf.sim.truth.world import World, plan_setpoints
 
@@ -37,7 +33,8 @@ def run_closed_loop(
     agents = {v.id: agent_factory(v.id, scenario.planner_config(v.id), ps.replan_s) for v in scenario.vehicles}
     order = [v.id for v in scenario.vehicles]
     scheme = make_scheme(ps.scheme, ps.consensus_rounds)
-    central = CentralAgent(scenario) if scheme.joint else None
+    central = CentralAgent({v.id: scenario.planner_config(v.id) for v in scenario.vehicles}, ps.replan_s) \
+        if scheme.joint else None
     rec = Recorder(world)
     rec.sample()
     steps_per_cycle = round(ps.replan_s / scenario.step_s)
@@ -76,33 +73,3 @@ def run_closed_loop(
 
     stats = {aid: (central.stats if central else a.stats) for aid, a in agents.items()}
     return rec.finish(first_plans, stats, time.perf_counter() - wall0)
-
-
-class CentralAgent:
-    """The joint solve of every aircraft, with the same fallback rule as one agent: a
-    failed solve flies the last good plans while they cover the next replan period."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        cfgs = {v.id: scenario.planner_config(v.id) for v in scenario.vehicles}
-        self.planner = CentralPlanner(cfgs, compiled=len(cfgs) <= 4)
-        self.replan_s = scenario.planner.replan_s
-        self.last_good: dict[str, Plan] | None = None
-        self.stats = SolveStats()
-
-    def replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: list[TargetTrack],
-               wind_ne: np.ndarray) -> dict[str, Plan]:
-        res = self.planner.solve(x0s, t0_s, tracks, wind_ne, warm=self.last_good)
-        st = self.stats
-        st.replans += 1
-        st.solve_times_s.append(res.solve_time_s)
-        st.iterations.append(res.iterations)
-        if res.success:
-            self.last_good = res.plans
-            return res.plans
-        st.failed_solves += 1
-        if self.last_good and min(p.end_s for p in self.last_good.values()) >= t0_s + self.replan_s:
-            st.fallbacks += 1
-            return self.last_good
-        return res.plans
-
-

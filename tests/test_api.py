@@ -18,8 +18,8 @@ PUBLIC = {
     ],
     "cloverleaf.coordinator": ["Round", "Scheme", "make_scheme", "scheme_names"],
     "cloverleaf.agents": [
-        "AgentConfig", "AgentNode", "CentralPlanner", "JointResult", "LINKS", "LinkContext", "LinkHealth",
-        "PlanResult", "Planner", "PlanningAgent", "VehicleLink", "loiter_plan", "open_link",
+        "AgentConfig", "AgentNode", "CentralAgent", "CentralPlanner", "JointResult", "LINKS", "LinkContext",
+        "LinkHealth", "PlanResult", "Planner", "PlanningAgent", "VehicleLink", "loiter_plan", "open_link",
     ],
     "cloverleaf.sim": [
         "DirectFleet", "FLEETS", "Fleet", "FleetOptions", "Recorder", "RunRecord", "SimConfig", "SimNode", "World",
