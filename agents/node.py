@@ -1,14 +1,11 @@
 """One aircraft's agent process: planner + mesh I/O + clock + vehicle link.
 
 Transport callbacks only enqueue (`protocol.inbox`); this thread drains, keeps the latest
-target fixes and peer plans, takes the vehicle's state from its link, and decides when
-to plan:
+target fixes and peer plans, takes the vehicle's state from its link, and lets its clock
+policy (`agents.clock`) decide when to plan:
 
-- lockstep: on the simulator's tick for cycle k, round by round as the scheme says
-  (`coordinator`): whom to wait for (bounded), against which round's plans, whether to
-  re-plan or carry the previous round's plan.
-- realtime: on its own schedule in mission time, read from the link's state time
-  stamps, offset within the replan period as the scheme says. Nothing waits.
+- lockstep: on the simulator's tick for cycle k, round by round as the scheme says.
+- realtime: on its own schedule in mission time. Nothing waits.
 
 A peer whose plan is missing, late or stale simply contributes no coverage.
 """
@@ -16,13 +13,12 @@ A peer whose plan is missing, late or stale simply contributes no coverage.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
+from cloverleaf.agents.clock import make_clock
 from cloverleaf.agents.clockwatch import ClockWatch
 from cloverleaf.agents.config import AgentConfig
 from cloverleaf.agents.faults import PlanFaults
@@ -44,13 +40,6 @@ from cloverleaf.protocol.transport import Transport
 
 log = logging.getLogger(__name__)
 
-@dataclass
-class _Round:
-    cycle: int
-    t_s: float
-    round: int
-    since: float  # wall time this round started waiting
-
 
 class AgentNode:
     """`link` is the aircraft side (`agents.link.VehicleLink`): the mesh-fed simulator link
@@ -62,6 +51,7 @@ class AgentNode:
             raise ValueError(f"{cfg.vehicle_id!r} is not in the team {cfg.team}")
         self.cfg = cfg
         self.scheme: Scheme = make_scheme(cfg.scheme, cfg.consensus_rounds)
+        self.clock = make_clock(cfg.clock)
         if not self.scheme.distributed:
             raise ValueError(f"the {cfg.scheme} scheme cannot run in separate agent processes")
         self.keys = Keys(cfg.mission)
@@ -78,11 +68,8 @@ class AgentNode:
         self.targets = TargetBook(cfg.vehicle_id, cfg.targets, cfg.estimation, self.log)
         self.pilot = PilotWatch(cfg.vehicle_id, self.log)  # has the pilot taken the vehicle?
         self.clocks = ClockWatch(cfg.vehicle_id, self.log)  # do our peers' clocks agree with ours?
-        self.pending: _Round | None = None
         self.finished = False
-        self.next_plan_t: float | None = None
         self.own_plans: dict[tuple[int, int], Plan] = {}
-        self.cycle = 0
         self._last_plan_bytes: bytes | None = None
         self._estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()
         self._last_plan: Plan | None = None  # the plan last published: what this aircraft flies
@@ -118,7 +105,7 @@ class AgentNode:
                 self.log.write("peer_plan", peer=msg.sender, cycle=msg.cycle, round=msg.round, t_s=msg.t_s)
                 if msg.sent_unix_s > 0:
                     self.clocks.check(msg.sender, "host", time.time() - msg.sent_unix_s)
-                if self.cfg.clock == "realtime" and self.state is not None:
+                if self.clock.shares_mission_time and self.state is not None:
                     self.clocks.check(msg.sender, "mission", max(msg.t_s - self.state.t_s, 0.0))
             return True  # our own plan coming back, or a stranger's: ignored, not an error
         if isinstance(msg, TargetMsg):
@@ -131,9 +118,8 @@ class AgentNode:
         if isinstance(msg, TickMsg):
             if msg.final:
                 self.finished = True
-            elif self.cfg.clock == "lockstep" and (self.pending is None or msg.cycle > self.pending.cycle):
-                self.pending = _Round(msg.cycle, msg.t_s, 0, time.monotonic())
-                self.cycle = msg.cycle
+            else:
+                self.clock.on_tick(self, msg)
             return True
         return False
 
@@ -160,7 +146,7 @@ class AgentNode:
         )
         self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
 
-    def _publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
+    def publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
         msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
                                 fallback=fallback, sent_unix_s=time.time(), estimates=self._estimates)
         data = encode(msg)
@@ -169,7 +155,7 @@ class AgentNode:
         self.transport.publish(self.keys.plan(self.cfg.vehicle_id), data)
 
     # -- planning -------------------------------------------------------------------
-    def _plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None:
+    def plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None:
         assert self.state is not None
         near = abs(self.state.t_s - t0_s) <= self.cfg.state_tolerance_s
         state = self.state.at(t0_s) if near else self.state
@@ -191,7 +177,7 @@ class AgentNode:
         self.log.write("replan", t_s=t0_s, cycle=cycle, round=round_, success=bool(res and res.success),
                        status=res.status if res else "", solve_ms=round(res.solve_time_s * 1e3, 3) if res else None,
                        fallback=fallback, loiter=self.agent.loitering, peers=len(peers))
-        self._publish_plan(plan, cycle, round_, fallback)
+        self.publish_plan(plan, cycle, round_, fallback)
 
     def _pull(self, t0_s: float, tracks: list[TargetTrack], cycle: int) -> tuple[float, ...] | None:
         """Several targets: the distance pull towards the one the team assigns this aircraft."""
@@ -202,57 +188,11 @@ class AgentNode:
             flown[self.cfg.vehicle_id] = self._last_plan
         return self.watch.pull(t0_s, tracks, cycle, flown, [self.cfg.vehicle_id, *sorted(self.peers.alive)])
 
-    def _have_inputs(self, t_s: float) -> bool:
+    def have_inputs(self, t_s: float) -> bool:
         """A state for the tick (stamped within the tolerance: telemetry is stamped when it
         is sent) and an estimate of every target."""
         near = self.state is not None and abs(self.state.t_s - t_s) <= self.cfg.state_tolerance_s
         return near and self.targets.ready()
-
-    def _lockstep_step(self) -> None:
-        r = self.pending
-        if r is None:
-            return
-        waited = time.monotonic() - r.since
-        if not self._have_inputs(r.t_s):
-            if waited > self.cfg.peer_wait_s and self.state is not None and self.targets.any_ready():
-                log.warning("%s cycle %d: no state for t=%.1f s after %.1f s; using t=%.1f s", self.cfg.vehicle_id,
-                            r.cycle, r.t_s, waited, self.state.t_s)
-            else:
-                return
-        step = self.scheme.round(self.cfg.team, self.cfg.position, r.round)
-        waiting_for = self.peers.missing(step.waits_for, r.cycle, step.against)
-        if waiting_for and waited < self.cfg.peer_wait_s:
-            return
-        if waiting_for:
-            log.warning("%s cycle %d round %d: no plan from %s after %.1f s; planning without it",
-                        self.cfg.vehicle_id, r.cycle, r.round, ",".join(waiting_for), waited)
-        if step.replans:
-            peers = self.peers.plans(r.t_s, r.cycle, step.against, self.cfg.planner.n_peer_slots)
-            self._plan_and_publish(r.t_s, peers, r.cycle, r.round)
-        else:
-            carried = self.own_plans[(r.cycle, r.round - 1)]
-            self._publish_plan(carried, r.cycle, r.round)
-            self.own_plans[(r.cycle, r.round)] = carried
-        done = r.round + 1 >= self.scheme.n_rounds
-        self.pending = None if done else _Round(r.cycle, r.t_s, r.round + 1, time.monotonic())
-        for k in [k for k in self.own_plans if k[0] < r.cycle - 1]:
-            del self.own_plans[k]
-
-    def _realtime_step(self) -> None:
-        if self.state is None or not self.targets.ready():
-            return
-        t, period = self.state.t_s, self.cfg.replan_s
-        if self.next_plan_t is None:
-            offset = self.scheme.schedule_offset_s(self.cfg.position, len(self.cfg.team), period)
-            self.next_plan_t = offset + period * math.floor(max(t - offset, 0.0) / period)
-        if t + 1e-9 < self.next_plan_t:
-            return
-        self.cycle += 1
-        # every plan a peer has published counts: in realtime nothing is tied to a cycle
-        peers = self.peers.plans(t, 1 << 60, None, self.cfg.planner.n_peer_slots)
-        self._plan_and_publish(t, peers, self.cycle, 0)
-        while self.next_plan_t <= t + 1e-9:
-            self.next_plan_t += period
 
     def run(self, max_wall_s: float | None = None) -> None:
         """Serve until the mission's final tick, `stop()`, or `max_wall_s`."""
@@ -276,11 +216,9 @@ class AgentNode:
                 self.publish_status(self._state_name())
                 last_status = time.monotonic()
             if self.pilot.released:
-                self.pending = None  # a released vehicle takes no part in the rounds
-            elif self.cfg.clock == "lockstep":
-                self._lockstep_step()
+                self.clock.release()  # a released vehicle takes no part in the rounds
             else:
-                self._realtime_step()
+                self.clock.step(self)
             if time.monotonic() - last_status > 1.0:
                 self.publish_status(self._state_name())
                 last_status = time.monotonic()

@@ -58,7 +58,7 @@ def test_malformed_and_misaddressed_messages_are_counted_and_dropped(case4):
     assert not any(agent.peers.history.values())
     agent.inbox.handle(keys.plan("uav1"), encode(samples()["target"]))  # a target fix on a plan key
     agent.inbox.handle(keys.target("tgt1"), encode(samples()["tick"]))  # a tick on a target key
-    assert agent.dropped == 5 and not agent.targets.any_ready() and agent.pending is None
+    assert agent.dropped == 5 and not agent.targets.any_ready() and agent.clock.pending is None
     agent.inbox.handle(keys.plan("uav1"), encode(forged))
     assert len(agent.peers.history["uav1"]) == 1
 
