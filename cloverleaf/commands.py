@@ -259,14 +259,9 @@ def cmd_launch(args: argparse.Namespace) -> int:
         print(f"cloverleaf launch: {exc}", file=sys.stderr)
         return 1
     summary = summarize(record, window=args.window)
-    extra = dict(record.extra)
-    summary["membership"] = membership_summary(extra.pop("membership_observed", []), record.extra.get("faults", []),
+    summary["membership"] = membership_summary(record.extra.membership_observed or [], record.extra.faults or [],
                                                record.scenario.duration_s)
-    for own in ("footprint_err_m", "flight_model"):  # summarised already
-        extra.pop(own, None)
-    events = extra.pop("vehicle_events", {})  # commands stay in the record; modes and heartbeats go here
-    extra["vehicle_modes"] = {v: {"modes": e["modes"], "heartbeats": e["heartbeats"]} for v, e in events.items()}
-    summary["mesh"] = {**extra, "failures": failures}
+    summary["mesh"] = {**record.extra.mesh_figures(), "failures": failures}
     _write_outputs(args, record, summary)
     for who, why in failures.items():
         print(f"cloverleaf launch: {who} {why}", file=sys.stderr)

@@ -291,6 +291,6 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
             raise LaunchError(f"the mission {failures['mission']}")
         raise LaunchError(f"no run record: {failures or 'simulator wrote nothing'}")
     record = load_record(record_file, scenario)
-    record.extra["faults"] = locals().get("applied", [])
-    record.extra["logs"] = str(logs)
+    record.extra.faults = locals().get("applied", [])
+    record.extra.logs = str(logs)
     return record, failures

@@ -31,8 +31,9 @@ from cloverleaf.protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, 
 from cloverleaf.protocol.transport import Transport
 from cloverleaf.sim.fleet import FleetOptions
 from cloverleaf.sim.fleets import make_fleet
+from cloverleaf.sim.reporting.extra import latency_ms
 from cloverleaf.sim.reporting.record import Recorder, RunRecord
-from cloverleaf.sim.status import AgentsNotReady, collect_stats, latency_ms, observed_membership, vehicle_extras
+from cloverleaf.sim.status import AgentsNotReady, collect_stats, observed_membership
 from cloverleaf.sim.truth.fixes import FixOptions, TargetFixes
 from cloverleaf.sim.truth.world import World
 
@@ -283,17 +284,17 @@ class SimNode:
         record = rec.finish(self.first_plans, collect_stats(self.team, self.status), mission_wall)
         self.fleet.close()
         self.fixes.close()
-        record.extra.update(vehicle_extras(self.fleet, self.fixes, self.agent_states))
-        record.extra["membership_observed"] = observed_membership(self.membership, self.status)
+        x = record.extra
+        x.target_fixes, x.agent_states = self.fixes.counters(), self.agent_states
+        x.mavlink, x.vehicle_events = self.fleet.counters() or None, self.fleet.events() or None
+        x.membership_observed = observed_membership(self.membership, self.status)
         self.log.write("final", missing_plans=self.counters.missing_plans)
         self.log.close()
-        record.extra.update({
-            "clock": self.cfg.clock, "speed": self.cfg.speed, "startup_s": start - wall0,
-            "sim_dropped_messages": self.inbox.dropped, "missing_plans": self.counters.missing_plans,
-            "plan_latency_ms": latency_ms(self.counters.plan_latency_s),
-            "agent_dropped_messages": {v: (self.status[v].dropped_messages if v in self.status else None)
-                                       for v in self.team},
-        })
+        x.clock, x.speed, x.startup_s = self.cfg.clock, self.cfg.speed, start - wall0
+        x.sim_dropped_messages, x.missing_plans = self.inbox.dropped, self.counters.missing_plans
+        x.plan_latency_ms = latency_ms(self.counters.plan_latency_s)
+        x.agent_dropped_messages = {v: (self.status[v].dropped_messages if v in self.status else None)
+                                    for v in self.team}
         return record
 
     def stop(self) -> None:

@@ -6,8 +6,6 @@ import logging
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
 from cloverleaf.kernel.stats import SolveStats
 from cloverleaf.protocol.messages import StatusMsg
 
@@ -20,14 +18,6 @@ class AgentsNotReady(RuntimeError):
     def __init__(self, missing: list[str], waited_s: float) -> None:
         super().__init__(f"the mission did not run: agent(s) {', '.join(missing)} not ready within {waited_s:.0f} s")
         self.missing = missing
-
-
-def latency_ms(latencies_s: list[float]) -> dict[str, float | int | None]:
-    """Median and p99 of the plan messages' latency, publish to the simulator's intake."""
-    if not latencies_s:
-        return {"n": 0, "median": None, "p99": None}
-    ms = np.asarray(latencies_s) * 1e3
-    return {"n": len(ms), "median": float(np.median(ms)), "p99": float(np.percentile(ms, 99))}
 
 
 def collect_stats(team: tuple[str, ...], status: Mapping[str, StatusMsg]) -> dict[str, SolveStats]:
@@ -60,13 +50,3 @@ def observed_membership(sim_events: list[dict[str, Any]], status: Mapping[str, S
         observed += [{"observer": vid, "agent": a, "alive": al, "t_s": t, "wall_s": w} for a, al, t, w in st.events]
     return observed
 
-
-def vehicle_extras(fleet: Any, fixes: Any, agent_states: list[tuple[float, str, str]]) -> dict[str, Any]:
-    """The run record's vehicle side: MAVLink counters and events, target fixes, and each
-    agent's state changes (ready, planning, released, ...) in mission time."""
-    out: dict[str, Any] = {"target_fixes": fixes.counters(), "agent_states": agent_states}
-    if fleet.counters():
-        out["mavlink"] = fleet.counters()
-    if fleet.events():
-        out["vehicle_events"] = fleet.events()
-    return out

@@ -106,7 +106,7 @@ def test_in_memory_mesh_matches_one_process_loop(case4, scheme):
     rec = sim.run()
     for t in threads:
         t.join(10)
-    lat = rec.extra["plan_latency_ms"]
+    lat = rec.extra.plan_latency_ms
     assert lat["n"] == mesh_plans(short, scheme) and lat["median"] >= 0.0  # every plan was timed
     ref_rec = run_closed_loop(short)
     mesh, ref = summarize(rec), summarize(ref_rec)
@@ -263,7 +263,7 @@ def test_noisy_dropped_and_lost_fixes_are_filtered_and_a_lost_target_is_held(cas
     for t in threads:
         t.join(10)
     s = summarize(rec)
-    assert rec.extra["target_fixes"]["dropped"] > 15 and rec.extra["target_fixes"]["published"] > 20
+    assert rec.extra.target_fixes["dropped"] > 15 and rec.extra.target_fixes["published"] > 20
     assert s["coverage"] >= 0.85 and s["replans"] >= 90, (s["coverage"], s["replans"])
     for a in agents:
         events = [e for e in (tmp_path / f"{a.cfg.vehicle_id}.jsonl").read_text().splitlines() if "target_" in e]

@@ -19,6 +19,7 @@ from cloverleaf.kernel.models import BANK, PSI, Camera
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario, parse_scenario
 from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.sim.reporting.extra import RunExtra
 from cloverleaf.sim.reporting.metrics import Track
 from cloverleaf.sim.truth.world import VehicleTruth, World
 
@@ -36,7 +37,7 @@ class RunRecord:
     wall_s: float
     limit_violations: dict[str, int] = field(default_factory=dict)
     speed_saturations: dict[str, int] = field(default_factory=dict)
-    extra: dict[str, Any] = field(default_factory=dict)  # e.g. mesh figures of a launch
+    extra: RunExtra = field(default_factory=RunExtra)  # footprint errors, the mesh figures of a launch, ...
 
 
 class Recorder:
@@ -88,9 +89,10 @@ class Recorder:
             wall_s=wall_s,
             limit_violations={vid: v.limit_violations for vid, v in w.vehicles.items()},
             speed_saturations={vid: v.speed_saturations for vid, v in w.vehicles.items()},
-            extra={"footprint_err_m": {vid: [round(e, 3) for e in errs] for vid, errs in self.footprint_err.items()},
-                   "flight_model": {vid: {"airframe": v.spec.airframe, "bank_rate_clips": v.bank_rate_clips}
-                                    for vid, v in w.vehicles.items() if v.airframe is not None}},
+            extra=RunExtra(
+                footprint_err_m={vid: [round(e, 3) for e in errs] for vid, errs in self.footprint_err.items()},
+                flight_model={vid: {"airframe": v.spec.airframe, "bank_rate_clips": v.bank_rate_clips}
+                              for vid, v in w.vehicles.items() if v.airframe is not None}),
         )
 
 
@@ -101,8 +103,6 @@ def footprint_error_m(plan: Plan, t_s: float, veh: VehicleTruth) -> float:
     predicted = footprint_centre_ne(x[:2, 0], plan.alt_m, u[BANK, 0], plan.camera.pitch_rad, x[PSI, 0])
     true = footprint_centre_ne(veh.x[:2], veh.alt_m, veh.bank_rad, veh.pitch_rad, veh.yaw_rad)
     return float(np.hypot(*(predicted - true)))
-
-
 
 
 def _plan_dict(p: Plan) -> dict[str, Any]:
@@ -133,7 +133,7 @@ def record_to_dict(rec: RunRecord) -> dict[str, Any]:
         "wall_s": rec.wall_s,
         "limit_violations": rec.limit_violations,
         "speed_saturations": rec.speed_saturations,
-        "extra": rec.extra,
+        "extra": rec.extra.to_dict(),
     }
 
 
@@ -151,7 +151,7 @@ def record_from_dict(d: dict[str, Any], scenario: Scenario) -> RunRecord:
     return RunRecord(scenario=scenario, t_s=t, tracks=tracks, target_ne=np.array(d["target_ne"]),
                      first_plans={vid: _plan_from(p) for vid, p in d["first_plans"].items()}, stats=stats,
                      wall_s=d["wall_s"], limit_violations=d["limit_violations"],
-                     speed_saturations=d["speed_saturations"], extra=d.get("extra", {}))
+                     speed_saturations=d["speed_saturations"], extra=RunExtra.from_dict(d.get("extra", {})))
 
 
 def save_record(rec: RunRecord, path: str | Path) -> None:

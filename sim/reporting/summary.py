@@ -74,9 +74,9 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
             "limit_violations": rec.limit_violations.get(vid, 0),
             "speed_saturations": rec.speed_saturations.get(vid, 0),
         }
-    inner = rec.extra.get("mavlink", {})  # the simulated autopilots' inner loops, when flown through MAVLink
-    flight = rec.extra.get("flight_model", {})  # flight-model airframes: their own inner loop
-    footprint = rec.extra.get("footprint_err_m", {})
+    inner = rec.extra.mavlink or {}  # the simulated autopilots' inner loops, when flown through MAVLink
+    flight = rec.extra.flight_model or {}  # flight-model airframes: their own inner loop
+    footprint = rec.extra.footprint_err_m or {}
     for vid, pv in per_vehicle.items():
         pv["airframe"] = rec.scenario.vehicle(vid).airframe
         pv["clip_count"] = {"speed": pv["speed_saturations"], "command": pv["limit_violations"],
