@@ -2,7 +2,9 @@
 
 Every replan period each agent re-plans (in the scheme's order), then the simulator flies
 the first replan period of every plan. This is the reference the distributed launch is
-compared with; it uses the same planner, scheme and simulator code.
+compared with; it uses the same planner, scheme and simulator code, and the same
+stepping: the mission (`sim.mission`) with the direct fleet under the lockstep clock
+(`sim.clock`), which here waits for agents in this process instead of on the mesh.
 """
 
 from __future__ import annotations
@@ -13,10 +15,13 @@ from collections.abc import Callable, Sequence
 from cloverleaf.agents.runtime import CentralAgent, PlanningAgent
 from cloverleaf.coordinator import make_scheme
 from cloverleaf.coordinator.assignment import pull_weights, team_assigner
-from cloverleaf.kernel.plan import Plan, TargetTrack
+from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario
-from cloverleaf.sim.reporting.record import Recorder, RunRecord
-from cloverleaf.sim.truth.world import World, plan_setpoints
+from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.sim.clock import Lockstep
+from cloverleaf.sim.fleet import DirectFleet, FleetOptions
+from cloverleaf.sim.mission import Mission
+from cloverleaf.sim.reporting.record import RunRecord
 
 Progress = Callable[[float], None]
 
@@ -28,48 +33,54 @@ def run_closed_loop(
 ) -> RunRecord:
     """Fly the scenario; `agent_factory(id, planner_config, replan_s)` makes each agent."""
     wall0 = time.perf_counter()
-    world = World(scenario)
-    ps = scenario.planner
-    agents = {v.id: agent_factory(v.id, scenario.planner_config(v.id), ps.replan_s) for v in scenario.vehicles}
-    order = [v.id for v in scenario.vehicles]
-    scheme = make_scheme(ps.scheme, ps.consensus_rounds)
-    central = CentralAgent({v.id: scenario.planner_config(v.id) for v in scenario.vehicles}, ps.replan_s) \
-        if scheme.joint else None
-    rec = Recorder(world)
-    rec.sample()
-    steps_per_cycle = round(ps.replan_s / scenario.step_s)
-    n_steps = round(scenario.duration_s / scenario.step_s)
-    plans: dict[str, Plan] = {}
-    first_plans: dict[str, Plan] = {}
-    n_targets = len(scenario.targets)
-    assigner = team_assigner(scenario) if n_targets > 1 else None
+    mission = Mission(scenario, DirectFleet(scenario, FleetOptions()))
+    team = InProcessTeam(scenario, mission, agent_factory)
+    mission.start()
+    Lockstep().fly(mission, team, progress)
+    return mission.finish(team.stats(), time.perf_counter() - wall0)
 
-    step = 0
-    while step < n_steps:
+
+class InProcessTeam:
+    """The lockstep clock's driver (`sim.clock.Driver`) with every agent in this process:
+    each cycle the team plans, in the scheme's order, from the truth at the cycle's start."""
+
+    def __init__(self, scenario: Scenario, mission: Mission, agent_factory: Callable[..., PlanningAgent]) -> None:
+        ps = scenario.planner
+        self.mission = mission
+        self.order = [v.id for v in scenario.vehicles]
+        self.agents = {v.id: agent_factory(v.id, scenario.planner_config(v.id), ps.replan_s)
+                       for v in scenario.vehicles}
+        self.scheme = make_scheme(ps.scheme, ps.consensus_rounds)
+        self.central = CentralAgent({v.id: scenario.planner_config(v.id) for v in scenario.vehicles}, ps.replan_s) \
+            if self.scheme.joint else None
+        self.n_targets = len(scenario.targets)
+        self.assigner = team_assigner(scenario) if self.n_targets > 1 else None
+        self.plans: dict[str, Plan] = {}
+
+    def stopped(self) -> bool:
+        return False
+
+    def begin_cycle(self, cycle: int) -> None:
+        world = self.mission.world
         t0, tracks = world.t_s, world.tracks()
         # who watches which target this cycle, from the plans everyone holds (the last cycle's)
-        assigned = assigner.update(t0, plans, tracks) if assigner is not None else {}
-        pulls = {aid: pull_weights(assigned[aid], n_targets) for aid in assigned}
+        assigned = self.assigner.update(t0, self.plans, tracks) if self.assigner is not None else {}
+        pulls = {aid: pull_weights(assigned[aid], self.n_targets) for aid in assigned}
 
-        def solve(aid: str, peers: Sequence[Plan], t0: float = t0, tracks: list[TargetTrack] = tracks,
-                  pulls: dict[str, tuple[float, ...]] = pulls) -> Plan:
-            return agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers, pulls.get(aid))
+        def solve(aid: str, peers: Sequence[Plan]) -> Plan:
+            return self.agents[aid].replan(world.state(aid), t0, tracks, world.wind_ne, peers, pulls.get(aid))
 
-        if central is not None:
-            plans = central.replan({aid: world.state(aid) for aid in order}, t0, tracks, world.wind_ne)
+        if self.central is not None:
+            self.plans = self.central.replan({aid: world.state(aid) for aid in self.order}, t0, tracks, world.wind_ne)
         else:
-            plans = scheme.cycle(order, plans, solve)
-        for aid, p in plans.items():
-            first_plans.setdefault(aid, p)
-        controls = {aid: p.control_at for aid, p in plans.items()}
-        for _ in range(min(steps_per_cycle, n_steps - step)):
-            setpoints = {aid: plan_setpoints(plans[aid], world.t_s, world.vehicles[aid].spec.alt_m)
-                         for aid in world.flight_models() if aid in plans}
-            world.step(controls, setpoints=setpoints)
-            step += 1
-            rec.sample(plans)
-        if progress:
-            progress(world.t_s)
+            self.plans = self.scheme.cycle(self.order, self.plans, solve)
+        self.mission.adopt(self.plans)
 
-    stats = {aid: (central.stats if central else a.stats) for aid, a in agents.items()}
-    return rec.finish(first_plans, stats, time.perf_counter() - wall0)
+    def serve(self, timeout_s: float) -> None:
+        pass  # nothing to serve: the agents answer in place
+
+    def publish(self) -> None:
+        pass  # nobody to tell: the agents read the truth
+
+    def stats(self) -> dict[str, SolveStats]:
+        return {aid: (self.central.stats if self.central else a.stats) for aid, a in self.agents.items()}

@@ -1,9 +1,13 @@
 """The simulator: truth, fleets (plans flown directly or through simulated autopilots
-over MAVLink), the simulator process's node, run records and the figures of a run."""
+over MAVLink), the mission and its clocks, the simulator process's node, run records
+and the figures of a run."""
 
+from cloverleaf.sim.clock import Lockstep, Realtime, make_clock
 from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
 from cloverleaf.sim.fleets import FLEETS, make_fleet
+from cloverleaf.sim.mission import Mission
 from cloverleaf.sim.node import SimConfig, SimNode
+from cloverleaf.sim.reporting.extra import RunExtra
 from cloverleaf.sim.reporting.plot import plot_run
 from cloverleaf.sim.reporting.record import Recorder, RunRecord, load_record, save_record
 from cloverleaf.sim.reporting.report import write_report
@@ -15,12 +19,17 @@ __all__ = [
     "DirectFleet",
     "Fleet",
     "FleetOptions",
+    "Lockstep",
+    "Mission",
+    "Realtime",
     "Recorder",
+    "RunExtra",
     "RunRecord",
     "SimConfig",
     "SimNode",
     "World",
     "load_record",
+    "make_clock",
     "make_fleet",
     "plot_run",
     "save_record",

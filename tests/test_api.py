@@ -22,8 +22,9 @@ PUBLIC = {
         "LinkHealth", "PlanResult", "Planner", "PlanningAgent", "VehicleLink", "loiter_plan", "open_link",
     ],
     "cloverleaf.sim": [
-        "DirectFleet", "FLEETS", "Fleet", "FleetOptions", "Recorder", "RunRecord", "SimConfig", "SimNode", "World",
-        "load_record", "make_fleet", "plot_run", "save_record", "summarize", "write_report",
+        "DirectFleet", "FLEETS", "Fleet", "FleetOptions", "Lockstep", "Mission", "Realtime", "Recorder", "RunExtra",
+        "RunRecord", "SimConfig", "SimNode", "World", "load_record", "make_clock", "make_fleet", "plot_run",
+        "save_record", "summarize", "write_report",
     ],
     "cloverleaf": ["LaunchConfig", "launch", "main", "run_closed_loop"],
 }

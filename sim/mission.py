@@ -1,0 +1,59 @@
+"""The mission: the world, the fleet that flies it, where the fixes go and the recorder.
+
+This is the one place the world is stepped: the fleet's controls and setpoints, one
+world step, the fleet's report of it, the truth to the target fixes, a sample for the
+record. Who steps it, and when, is the clock's business (`sim.clock`); where the plans
+come from (the mesh or agents in the same process) is the caller's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.kernel.stats import SolveStats
+from cloverleaf.sim.fleet import Fleet
+from cloverleaf.sim.reporting.record import Recorder, RunRecord
+from cloverleaf.sim.truth.fixes import TargetFixes
+from cloverleaf.sim.truth.world import World
+
+
+class Mission:
+    """`fixes`: where the target fixes go (None: nowhere, as in the one-process run)."""
+
+    def __init__(self, scenario: Scenario, fleet: Fleet, fixes: TargetFixes | None = None) -> None:
+        self.scenario, self.fleet, self.fixes = scenario, fleet, fixes
+        self.world = World(scenario)
+        self.recorder = Recorder(self.world)
+        self.plans: dict[str, Plan] = {}  # the plan each vehicle flies now
+        self.first_plans: dict[str, Plan] = {}
+        self.n_steps = round(scenario.duration_s / scenario.step_s)
+        self.steps_per_cycle = round(scenario.planner.replan_s / scenario.step_s)
+
+    def adopt(self, plans: Mapping[str, Plan]) -> None:
+        """These vehicles fly these plans from now on (the others keep theirs)."""
+        for vid, plan in plans.items():
+            self.plans[vid] = plan
+            self.first_plans.setdefault(vid, plan)
+        self.fleet.fly(self.plans)
+
+    def start(self) -> None:
+        """The mission starts: its first sample, the fleet's first telemetry, the first fixes."""
+        self.recorder.sample(self.plans)
+        self.fleet.start(self.world)
+        if self.fixes is not None:
+            self.fixes.update(self.world)
+
+    def step(self, lockstep: bool) -> None:
+        """One simulator step under the fleet's controls; the fleet reports it (in lockstep
+        waiting, bounded, for the answers), the fixes see the new truth, the recorder samples it."""
+        w = self.world
+        w.step(self.fleet.controls(w), setpoints=self.fleet.setpoints(w))
+        self.fleet.after_step(w, lockstep)
+        if self.fixes is not None:
+            self.fixes.update(w)
+        self.recorder.sample(self.plans)
+
+    def finish(self, stats: dict[str, SolveStats], wall_s: float) -> RunRecord:
+        return self.recorder.finish(self.first_plans, stats, wall_s)
