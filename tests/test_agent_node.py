@@ -183,7 +183,10 @@ def test_fuzz_100k_messages_into_an_agent_every_drop_counted(case4):
         while taken := inbox.drain(0.0):
             handled += taken
     overflows = agent.inbox.overflows + agent.link.inbox.overflows  # the link's state queue is short
-    assert handled + overflows == n + 1  # and the agent's own liveliness token
+    # a flood on one key is cut ahead of the queue (per-key rate limit): counted, never queued
+    limited = agent.inbox.refused["rate limit"] + agent.link.inbox.refused["rate limit"]
+    assert limited > 0
+    assert handled + overflows + limited == n + 1  # and the agent's own liveliness token
     assert agent.dropped >= n - decodable  # every undecodable message was counted
 
 
