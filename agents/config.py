@@ -5,12 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from cloverleaf.agents.faults import PlanFaultSettings
 from cloverleaf.kernel.config import Fence, PlannerConfig
 from cloverleaf.kernel.target_filter import FilterSettings
 from cloverleaf.protocol.mavlink.modes import ROLL_LEAD_S, SPEED_LEAD_S
-
-CLOCKS = ("lockstep", "realtime")
-TIME_SOURCES = ("gps", "host")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -26,8 +24,7 @@ class AgentConfig:
     peer_wait_s: float = 2.0  # lockstep: longest wall wait for a peer's plan in one round
     stale_after_s: float = 10.0  # a peer plan that started longer ago than this is ignored
     queue_size: int = 10000
-    plan_loss: float = 0.0  # fault injection: drop this fraction of received peer plans
-    plan_delay_s: float = 0.0  # fault injection: hold every received peer plan this long
+    faults: PlanFaultSettings = field(default_factory=PlanFaultSettings)  # fault injection on received plans
     event_log: str | None = None
     targets: tuple[str, ...] = ("tgt1",)  # the mission's target ids; fixes for others are ignored
     estimation: FilterSettings = field(default_factory=FilterSettings)

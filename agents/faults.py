@@ -1,5 +1,6 @@
-"""Fault injection on the receiving side of peer plans (`--plan-loss`, `--plan-delay`):
-a deterministic pseudo-random loss pattern per agent, and a fixed hold per plan."""
+"""Fault injection on the receiving side of peer plans: a deterministic pseudo-random
+loss pattern per agent, and a fixed hold per plan. The settings are declared here once;
+the command line's flags are generated from them."""
 
 from __future__ import annotations
 
@@ -7,11 +8,21 @@ import heapq
 import random
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+
+from cloverleaf.kernel.settings import setting
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanFaultSettings:
+    plan_loss: float = setting(0.0, metavar="P", help="every agent drops this fraction of the peer plans it receives")
+    plan_delay_s: float = setting(0.0, flag="--plan-delay", metavar="S",
+                                  help="every agent holds each received peer plan this many wall seconds")
 
 
 class PlanFaults:
-    def __init__(self, vehicle_id: str, loss: float, delay_s: float, deliver: Callable[[str, bytes], None]) -> None:
-        self.loss, self.delay_s, self.deliver = loss, delay_s, deliver
+    def __init__(self, vehicle_id: str, settings: PlanFaultSettings, deliver: Callable[[str, bytes], None]) -> None:
+        self.loss, self.delay_s, self.deliver = settings.plan_loss, settings.plan_delay_s, deliver
         self.losses = 0
         self._held: list[tuple[float, int, str, bytes]] = []
         self._rng = random.Random(f"plan-loss-{vehicle_id}")

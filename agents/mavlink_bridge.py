@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from cloverleaf.agents.config import TIME_SOURCES, BridgeConfig
+from cloverleaf.agents.config import BridgeConfig
 from cloverleaf.agents.link import LinkContext, LinkHealth
 from cloverleaf.agents.telemetry import Attitude, Position, compose
-from cloverleaf.kernel.clock import BootClock, MissionClock
+from cloverleaf.kernel.clock import TIME_SOURCES, BootClock, MissionClock
 from cloverleaf.kernel.models import BANK, V
 from cloverleaf.kernel.plan import Plan, VehicleState
 from cloverleaf.protocol.mavlink.connection import LinkError, M, MavConnection, enum_name

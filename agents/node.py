@@ -71,7 +71,7 @@ class AgentNode:
         self.agent = PlanningAgent(cfg.vehicle_id, cfg.planner, cfg.replan_s)
         self.peers = PeerBook(cfg.vehicle_id, cfg.team, cfg.stale_after_s)
         self.inbox = Inbox(self.keys, self._on_message, self._on_membership, cfg.queue_size)
-        self.faults = PlanFaults(cfg.vehicle_id, cfg.plan_loss, cfg.plan_delay_s, self.inbox.handle)
+        self.faults = PlanFaults(cfg.vehicle_id, cfg.faults, self.inbox.handle)
         self.stop_event = threading.Event()
         self.seq = 0
         self.state: VehicleState | None = None

@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
+CLOCKS = ("lockstep", "realtime")  # a mission clock: the simulator's steps, or the wall clock
+TIME_SOURCES = ("gps", "host")  # where a process reads UTC: the autopilot's SYSTEM_TIME, or its host's clock
 CLOCK_TOLERANCE_S = 0.5  # peers whose clocks disagree by more than this are reported
 
 
