@@ -1,13 +1,21 @@
 """One aircraft's agent: the planner (objective, transcription, solver pair), the central
-baseline, the fallback rules, the vehicle links and the agent process's node."""
+baseline, the fallback rules, the vehicle links and the agent process's node.
 
-from cloverleaf.agents.central import CentralPlanner, JointResult
-from cloverleaf.agents.config import AgentConfig
-from cloverleaf.agents.link import LinkContext, LinkHealth, VehicleLink
-from cloverleaf.agents.links import LINKS, open_link
-from cloverleaf.agents.node import AgentNode
-from cloverleaf.agents.planner import Planner, PlanResult
-from cloverleaf.agents.runtime import PlanningAgent, loiter_plan
+Each name is imported on first use (`__getattr__`), so importing one module of the
+package does not import them all (`cloverleaf --help` stays light)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from cloverleaf.agents.central import CentralPlanner, JointResult
+    from cloverleaf.agents.config import AgentConfig
+    from cloverleaf.agents.link import LinkContext, LinkHealth, VehicleLink
+    from cloverleaf.agents.links import LINKS, open_link
+    from cloverleaf.agents.node import AgentNode
+    from cloverleaf.agents.planner import Planner, PlanResult
+    from cloverleaf.agents.runtime import PlanningAgent, loiter_plan
 
 __all__ = [
     "LINKS",
@@ -24,3 +32,29 @@ __all__ = [
     "loiter_plan",
     "open_link",
 ]
+
+_WHERE = {
+    "AgentConfig": "cloverleaf.agents.config",
+    "AgentNode": "cloverleaf.agents.node",
+    "CentralPlanner": "cloverleaf.agents.central",
+    "JointResult": "cloverleaf.agents.central",
+    "LINKS": "cloverleaf.agents.links",
+    "LinkContext": "cloverleaf.agents.link",
+    "LinkHealth": "cloverleaf.agents.link",
+    "PlanResult": "cloverleaf.agents.planner",
+    "Planner": "cloverleaf.agents.planner",
+    "PlanningAgent": "cloverleaf.agents.runtime",
+    "VehicleLink": "cloverleaf.agents.link",
+    "loiter_plan": "cloverleaf.agents.runtime",
+    "open_link": "cloverleaf.agents.links",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        import importlib
+
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,14 +1,22 @@
 """The simulator: truth, fleets (plans flown directly or through simulated autopilots
-over MAVLink), the simulator process's node, run records and the figures of a run."""
+over MAVLink), the simulator process's node, run records and the figures of a run.
 
-from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
-from cloverleaf.sim.fleets import FLEETS, make_fleet
-from cloverleaf.sim.node import SimConfig, SimNode
-from cloverleaf.sim.reporting.plot import plot_run
-from cloverleaf.sim.reporting.record import Recorder, RunRecord, load_record, save_record
-from cloverleaf.sim.reporting.report import write_report
-from cloverleaf.sim.reporting.summary import summarize
-from cloverleaf.sim.truth.world import World
+Each name is imported on first use (`__getattr__`), so importing one module of the
+package does not import them all (`cloverleaf --help` stays light)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
+    from cloverleaf.sim.fleets import FLEETS, make_fleet
+    from cloverleaf.sim.node import SimConfig, SimNode
+    from cloverleaf.sim.reporting.plot import plot_run
+    from cloverleaf.sim.reporting.record import Recorder, RunRecord, load_record, save_record
+    from cloverleaf.sim.reporting.report import write_report
+    from cloverleaf.sim.reporting.summary import summarize
+    from cloverleaf.sim.truth.world import World
 
 __all__ = [
     "FLEETS",
@@ -27,3 +35,31 @@ __all__ = [
     "summarize",
     "write_report",
 ]
+
+_WHERE = {
+    "DirectFleet": "cloverleaf.sim.fleet",
+    "FLEETS": "cloverleaf.sim.fleets",
+    "Fleet": "cloverleaf.sim.fleet",
+    "FleetOptions": "cloverleaf.sim.fleet",
+    "Recorder": "cloverleaf.sim.reporting.record",
+    "RunRecord": "cloverleaf.sim.reporting.record",
+    "SimConfig": "cloverleaf.sim.node",
+    "SimNode": "cloverleaf.sim.node",
+    "World": "cloverleaf.sim.truth.world",
+    "load_record": "cloverleaf.sim.reporting.record",
+    "make_fleet": "cloverleaf.sim.fleets",
+    "plot_run": "cloverleaf.sim.reporting.plot",
+    "save_record": "cloverleaf.sim.reporting.record",
+    "summarize": "cloverleaf.sim.reporting.summary",
+    "write_report": "cloverleaf.sim.reporting.report",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        import importlib
+
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
