@@ -1,0 +1,132 @@
+"""From a process's settings (`cloverleaf.process_settings`, from flags or a configuration
+file) to its runtime configuration, and the process itself (`cloverleaf.processes`):
+the one place `cloverleaf sim` and `cloverleaf agent` are built, launched or deployed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
+from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings
+
+
+def scenario_of(path: str, scheme: str | None) -> Any:
+    """The scenario file, under `scheme` if given."""
+    from cloverleaf.coordinator import scheme_names
+    from cloverleaf.kernel.scenario import load_scenario
+
+    if not path:
+        raise ScenarioError("no scenario file (give one, or `scenario` in --config)")
+    scenario = load_scenario(path, scheme_names())
+    return scenario.with_scheme(scheme, scheme_names()) if scheme else scenario
+
+
+def mission_start(given: str | None, scenario: Any, default_now: bool = False) -> float | None:
+    """The mission's start (UTC): `given` (--mission-start), else the mission file's
+    start_utc, else (for the simulator) now, whole seconds."""
+    from cloverleaf.kernel.clock import parse_utc
+
+    if given:
+        try:
+            return parse_utc(given)
+        except ValueError as exc:
+            raise ScenarioError(f"--mission-start: {exc}") from None
+    if scenario.start_unix_s is not None:
+        return float(scenario.start_unix_s)
+    return float(int(time.time())) if default_now else None
+
+
+def default_endpoint(tls: str | None) -> str:
+    return ("tls" if tls else "tcp") + "/127.0.0.1:7447"
+
+
+def mesh_options(m: MeshSettings, scenario_name: str, mode: str, name: str) -> Any:
+    """How the process `name` joins the mesh; `mode` is its default Zenoh mode. A router
+    listens, anyone else connects, on the default endpoint unless told otherwise."""
+    from cloverleaf.processes import MeshOptions
+
+    mission = m.mission or scenario_name
+    if not NAME_RE.match(mission):  # it prefixes every key: no wildcards, no separators
+        raise ScenarioError(f"mission name {mission!r} (--mission or the scenario's name) must be {NAME_RULE}")
+    opts = MeshOptions(mission=mission, mode=m.mode or mode, connect=m.connect, listen=m.listen,
+                       zenoh_config=m.zenoh_config, tls_dir=m.tls, tls_name=name, mode_given=m.mode is not None)
+    if not m.zenoh_config:
+        if mode == "router" and not m.listen:
+            opts = replace(opts, listen=(default_endpoint(m.tls),))
+        elif mode != "router" and not m.connect:
+            opts = replace(opts, connect=(default_endpoint(m.tls),))
+    return opts
+
+
+def _count(values: tuple[Any, ...], what: str, n: int) -> tuple[Any, ...]:
+    if values and len(values) != n:
+        raise ScenarioError(f"{what}: {len(values)} values for {n}")
+    return values
+
+
+def run_sim(s: SimSettings) -> int:
+    from cloverleaf.child_events import Reporter
+    from cloverleaf.processes import serve_sim
+    from cloverleaf.sim.ardupilot.rover import RoverOptions
+    from cloverleaf.sim.fleet import FleetOptions
+    from cloverleaf.sim.node import SimConfig
+    from cloverleaf.sim.truth.fixes import FixOptions
+    from cloverleaf.view_launch import sim_view_command
+
+    scenario = scenario_of(s.scenario, s.scheme)
+    mesh = mesh_options(s.mesh, scenario.name, "router", "sim")
+    n = len(scenario.vehicles)
+    if s.mavlink_ports and len(s.mavlink_ports) != n:
+        raise ScenarioError(f"--mavlink-ports: {len(s.mavlink_ports)} ports for {n} vehicles")
+    ports = s.mavlink_ports or (tuple(14560 + i for i in range(1, n + 1)) if s.link == "mavlink" else ())
+    start = mission_start(s.mission_start, scenario, default_now=True)
+    assert start is not None
+    fleet = FleetOptions(host=s.mavlink_host, ports=ports, roll_tau_s=s.roll_tau_s, stamping=s.stamping,
+                         boot_s=_count(s.boot_s, "--boot-s", n), start_unix_s=start)
+    f = s.fixes
+    fixes = FixOptions(source=f.target_fixes, noise_m=f.fix_noise_m, rate_hz=f.fix_rate_hz, dropout=f.fix_dropout,
+                       outages=f.fix_outages, rover_ports=_count(f.rover_ports, "--rover-ports", len(scenario.targets)),
+                       rover=RoverOptions(host=s.mavlink_host, rate_hz=f.fix_rate_hz or 1.0,
+                                          noise_m=f.fix_noise_m or 5.0, start_unix_s=start))
+    cfg = SimConfig(mission=mesh.mission, clock=s.clock, speed=s.speed, scheme=scenario.planner.scheme,
+                    consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=s.plan_timeout_s,
+                    ready_timeout_s=s.ready_timeout_s, wait_for_agents=not s.no_agents,
+                    link="mavlink" if ports else "direct", fleet=fleet, fixes=fixes, late=s.join,
+                    event_log=s.event_log)
+    view = sim_view_command(s.view, s.scenario, mesh.mission, mesh.listen, start, s.mesh.tls)
+    return serve_sim(scenario, mesh, cfg, s.run_record, Reporter(s.events), s.progress or s.events, start, view)
+
+
+def run_agent(s: AgentSettings) -> int:
+    from cloverleaf.agents.config import AgentConfig
+    from cloverleaf.agents.link import LinkContext
+    from cloverleaf.coordinator.assignment import team_assigner
+    from cloverleaf.processes import serve_agent
+    from cloverleaf.protocol.keys import Keys
+    from cloverleaf.protocol.transport import Transport
+
+    if not s.vehicle_id:
+        raise ScenarioError("agent: no vehicle id (--id, or vehicle_id in --config)")
+    scenario = scenario_of(s.scenario, s.scheme)
+    scenario.vehicle(s.vehicle_id)  # a clear error for an unknown id
+    # A client routes everything through its router (the simulator or `cloverleaf router`),
+    # which also enforces the TLS access rules; `--mode peer` builds a router-less mesh.
+    mesh = mesh_options(s.mesh, scenario.name, "client", s.vehicle_id)
+    ps = scenario.planner
+    team = tuple(v.id for v in scenario.vehicles)
+    sysid = s.sysid if s.sysid is not None else team.index(s.vehicle_id) + 1
+
+    def link_ctx(transport: Transport) -> LinkContext:
+        return LinkContext.for_vehicle(scenario, s.vehicle_id, Keys(mesh.mission), transport, s.mavlink,
+                                       mission_start_unix_s=mission_start(s.mission_start, scenario), sysid=sysid,
+                                       engage=s.engage, time_source=s.time_source, tlog=s.tlog)
+
+    cfg = AgentConfig(vehicle_id=s.vehicle_id, mission=mesh.mission, team=team,
+                      planner=scenario.planner_config(s.vehicle_id), replan_s=ps.replan_s, scheme=ps.scheme,
+                      consensus_rounds=ps.consensus_rounds, clock=s.clock, peer_wait_s=s.peer_wait_s,
+                      stale_after_s=s.stale_after_s, faults=s.faults, event_log=s.event_log,
+                      targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter)
+    return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))
