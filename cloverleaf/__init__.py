@@ -7,8 +7,8 @@ from typing import Any
 
 __all__ = ["LaunchConfig", "launch", "main", "run_closed_loop"]
 
-_WHERE = {"main": "cloverleaf.cli", "run_closed_loop": "cloverleaf.closed_loop", "LaunchConfig": "cloverleaf.launch",
-          "launch": "cloverleaf.launch"}
+_WHERE = {"main": "cloverleaf.cli", "run_closed_loop": "cloverleaf.closed_loop",
+          "LaunchConfig": "cloverleaf.mission_plan", "launch": "cloverleaf.launch"}
 
 
 def __getattr__(name: str) -> Any:

@@ -22,6 +22,7 @@ from cloverleaf.agents.config import AgentConfig
 from cloverleaf.agents.link import LinkContext, VehicleLink
 from cloverleaf.agents.links import open_link
 from cloverleaf.agents.node import AgentNode
+from cloverleaf.child_events import Announce, NotReady, Progress, Ready, Reporter
 from cloverleaf.coordinator.assignment import TargetAssigner
 from cloverleaf.kernel.clock import format_utc
 from cloverleaf.kernel.scenario import Scenario
@@ -84,8 +85,10 @@ def on_shutdown(stop: Callable[[], None]) -> None:
         threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
-def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, progress: bool,
-              mission_start_unix_s: float | None = None, view_cmd: list[str] | None = None) -> int:
+def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, report: Reporter,
+              progress: bool, mission_start_unix_s: float | None = None, view_cmd: list[str] | None = None) -> int:
+    """The simulator on the mesh; `report` tells the launcher (or the person) how to reach
+    it, when it is ready and, with `progress`, how far the mission is."""
     transport = ZenohTransport(mesh.settings())
     viewer = None
     try:
@@ -96,18 +99,17 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
             viewer = start_view(view_cmd, dict(os.environ), 120.0)
         on_shutdown(node.stop)
         for ep in mesh.listen:
-            print(f"listening {ep}", flush=True)
+            report(Announce(f"listening {ep}"))
         if mission_start_unix_s is not None:
-            print(f"mission-start {mission_start_unix_s:.3f} ({format_utc(mission_start_unix_s)})", flush=True)
+            report(Announce(f"mission-start {mission_start_unix_s:.3f} ({format_utc(mission_start_unix_s)})"))
         for line in [*node.fleet.announce(), *node.fixes.announce()]:
-            print(line, flush=True)
-        print("ready", flush=True)
-        report = (lambda t: print(f"progress {t:.1f}", flush=True)) if progress else None
-        try:
-            record = node.run(progress=report)
+            report(Announce(line))
+        report(Ready())
+        try:  # mission time to 0.1 s, as the launcher's fault schedule has always seen it
+            record = node.run(progress=(lambda t: report(Progress(float(f"{t:.1f}")))) if progress else None)
         except AgentsNotReady as exc:
             log.error("%s", exc)
-            print(f"not-ready {' '.join(exc.missing)}", flush=True)
+            report(NotReady(tuple(exc.missing)))
             return 3
         if record_path:
             save_record(record, record_path)
@@ -157,7 +159,7 @@ def serve_target(cfg: SourceConfig, mesh: MeshOptions) -> int:
         transport.close()
 
 
-def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions) -> int:
+def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions, report: Reporter) -> int:
     """The read-only viewer on the mesh until the mission's final tick or SIGTERM/SIGINT."""
     from cloverleaf.live_view import LiveView
 
@@ -172,7 +174,7 @@ def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions) -> int:
                      view.server.port)
         if cfg.wait_client_s > 0 and not view.client.wait(cfg.wait_client_s):
             log.warning("view: no Foxglove client within %.0f s; the mission starts anyway", cfg.wait_client_s)
-        print("ready", flush=True)
+        report(Ready())
         view.run()
         return 0
     finally:
