@@ -10,6 +10,7 @@ import argparse
 import logging
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from cloverleaf.agents.faults import PlanFaultSettings
 from cloverleaf.flags import LazyChoices, add_settings
@@ -53,6 +54,13 @@ def _schemes(distributed_only: bool) -> LazyChoices:
     return LazyChoices(find)
 
 
+class _Parser(argparse.ArgumentParser):
+    """No abbreviated flags: a retired name (say `--record`) must not pass as a longer one."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **{**kwargs, "allow_abbrev": False})
+
+
 def _add_config_arg(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--config", metavar="FILE",
                    help=f"the {what}'s settings as JSON (as `cloverleaf launch` writes them); flags override it")
@@ -60,13 +68,14 @@ def _add_config_arg(p: argparse.ArgumentParser, what: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="cloverleaf",
+        prog="cloverleaf", allow_abbrev=False,
         description="Distributed DCNLP path planning for camera-carrying fixed-wing UAVs.",
         epilog=PROCESS_COMMANDS, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
-    sub = parser.add_subparsers(dest="command", required=True, title="commands", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, title="commands", metavar="COMMAND",
+                                parser_class=_Parser)
 
     run = sub.add_parser("run", help="fly a scenario with every agent and the simulator in one process (lockstep)")
     run.add_argument("scenario", help="scenario TOML file (see scenarios/)")

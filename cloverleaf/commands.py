@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cloverleaf.flags import overrides
+from cloverleaf.flags import overrides, settings_from_args
 from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 from cloverleaf.process_entry import default_endpoint, mesh_options, mission_start, scenario_of
 from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings
@@ -86,27 +86,16 @@ def cmd_certs(args: argparse.Namespace) -> int:
     return 0
 
 
-def _settings(cls: type[Any], args: argparse.Namespace) -> Any:
-    """The process's settings: its --config file (or the defaults), overridden by the flags given."""
-    from cloverleaf.kernel.settings import load
-
-    try:
-        base = load(cls, args.config) if args.config else None
-    except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
-    return overrides(cls, args, base)
-
-
 def cmd_sim(args: argparse.Namespace) -> int:
     from cloverleaf.process_entry import run_sim
 
-    return run_sim(_settings(SimSettings, args))
+    return run_sim(settings_from_args(SimSettings, args))
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
     from cloverleaf.process_entry import run_agent
 
-    return run_agent(_settings(AgentSettings, args))
+    return run_agent(settings_from_args(AgentSettings, args))
 
 
 def cmd_target(args: argparse.Namespace) -> int:

@@ -110,3 +110,15 @@ def overrides(cls: type[T], args: argparse.Namespace, base: T | None = None, pre
     if base is None:
         return cls(**given)
     return dataclasses.replace(base, **given)  # type: ignore[type-var]
+
+
+def settings_from_args(cls: type[T], args: argparse.Namespace) -> T:
+    """A process's settings: its `--config` file (or the defaults), overridden by the flags given."""
+    from cloverleaf.kernel.settings import load
+    from cloverleaf.kernel.tables import ScenarioError
+
+    try:
+        base = load(cls, args.config) if args.config else None
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    return overrides(cls, args, base)

@@ -102,7 +102,7 @@ def test_agents_meet_through_a_router(scenario_dir, tmp_path):
         assert "router" in router.stdout.readline()
         common = ["--mission", "routed", "--connect", router_ep, "--mode", "peer"]
         sim = subprocess.Popen([*CLI, "sim", str(scenario), *common, "--listen", f"tcp/127.0.0.1:{free_port()}",
-                                "--record", str(record)], stdout=subprocess.DEVNULL)
+                                "--run-record", str(record)], stdout=subprocess.DEVNULL)
         procs.append(sim)
         procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), *common]))
         assert sim.wait(timeout=180) == 0
@@ -137,7 +137,7 @@ def test_garbage_on_the_mesh_is_counted_not_fatal(scenario_dir, tmp_path):
     record = tmp_path / "record.json"
     procs = []
     try:
-        sim = subprocess.Popen([*CLI, "sim", str(scenario), "--mission", "fuzz", "--listen", ep, "--record",
+        sim = subprocess.Popen([*CLI, "sim", str(scenario), "--mission", "fuzz", "--listen", ep, "--run-record",
                                 str(record), "--clock", "realtime", "--speed", "2"], stdout=subprocess.PIPE, text=True)
         procs.append(sim)
         while "ready" not in sim.stdout.readline():

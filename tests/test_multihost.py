@@ -78,7 +78,7 @@ def test_mission_across_namespaces_survives_a_cut_link(hosts, scenario_dir, tmp_
     try:
         sim = start(hosts["router"], "sim", str(scenario), "--mission", "multihost", "--clock", "realtime",
                     "--speed", "4", "--listen", "tcp/10.77.1.1:7447", "--listen", "tcp/10.77.2.1:7447",
-                    "--record", str(record), "--progress", stdout=subprocess.PIPE, text=True)
+                    "--run-record", str(record), "--progress", stdout=subprocess.PIPE, text=True)
         while "ready" not in sim.stdout.readline():
             assert sim.poll() is None
         start(hosts["uav1"], "agent", "--id", "uav1", str(scenario), "--mission", "multihost", "--clock", "realtime",

@@ -82,8 +82,8 @@ def test_case4_through_every_scheme_in_one_process_and_over_the_mesh(name, case4
     js = tmp_path / "launch.json"
     proc = subprocess.run([sys.executable, "-m", "cloverleaf.cli", "launch", str(scenario_dir / "case4.toml"),
                            "--scheme", name, "--quiet", "--json", str(js)], capture_output=True, text=True, timeout=300)
-    if not make_scheme(name).distributed:
-        assert proc.returncode != 0 and "one process" in proc.stderr
+    if not make_scheme(name).distributed:  # launch offers only the distributed schemes
+        assert proc.returncode == 2 and "invalid choice" in proc.stderr
         return
     assert proc.returncode == 0, proc.stderr[-3000:]
     mesh = json.loads(js.read_text())
