@@ -234,7 +234,7 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
         agent_pid = None
         while agent_pid is None and time.monotonic() < deadline:
             # this launcher's own child only: another suite on the machine may be running agents too
-            out = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "cloverleaf.cli.*agent --id uav1"],
+            out = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "cloverleaf.cli.*agent --config .*/uav1.json"],
                                  capture_output=True, text=True)
             pids = [int(p) for p in out.stdout.split()]
             agent_pid = pids[0] if pids else None
