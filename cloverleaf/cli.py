@@ -17,10 +17,9 @@ from cloverleaf.flags import LazyChoices, add_settings
 from cloverleaf.kernel.tables import ScenarioError
 from cloverleaf.process_settings import (
     GROUPS,
-    START_HELP,
     AgentSettings,
-    MeshSettings,
     SimSettings,
+    TargetSettings,
     ViewSettings,
     window,
 )
@@ -161,23 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     target = sub.add_parser("target", description="A target source: publish target/<id> fixes from a MAVLink "
                                                   "tracker, a track file or an image detector's detections.")
-    target.add_argument("scenario")
-    target.add_argument("--target", help="the target's id (default: the scenario's first)")
-    src = target.add_mutually_exclusive_group(required=True)
-    src.add_argument("--mavlink", metavar="CONNECTION", help="a tracker or ground vehicle over MAVLink")
-    src.add_argument("--file", metavar="TRACK", help="a track file (CSV or GeoJSON of time, lat, lon) to replay")
-    src.add_argument("--detections", action="store_true",
-                     help="relay JSON detections from detection/<id> (schema: protocol/detection.py)")
-    target.add_argument("--sysid", type=int, default=10, help="--mavlink: the tracked system's id")
-    target.add_argument("--component", type=int, default=1, help="--mavlink: its component id")
-    target.add_argument("--message", choices=["GLOBAL_POSITION_INT", "FOLLOW_TARGET"], default="GLOBAL_POSITION_INT")
-    target.add_argument("--time-source", choices=["gps", "host"], default="gps")
-    target.add_argument("--tlog", metavar="FILE")
-    target.add_argument("--follow", choices=["ticks", "utc"], default="ticks",
-                        help="--file: replay against the simulator's lockstep ticks, or against UTC")
-    target.add_argument("--sigma", type=float, default=5.0, metavar="M", help="the fixes' position uncertainty")
-    target.add_argument("--mission-start", metavar="UTC", help=START_HELP)
-    add_settings(target, MeshSettings, "mesh__", title=GROUPS["mesh"])
+    _add_config_arg(target, "target source")
+    add_settings(target, TargetSettings, groups=GROUPS)
     target.set_defaults(func="cmd_target")
 
     router = sub.add_parser("router", description="A Zenoh router hosted in Python, for agents on several hosts.")

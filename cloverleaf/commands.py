@@ -16,8 +16,8 @@ from typing import Any
 
 from cloverleaf.flags import overrides, settings_from_args
 from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
-from cloverleaf.process_entry import default_endpoint, mesh_options, mission_start, scenario_of
-from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings
+from cloverleaf.process_entry import default_endpoint, scenario_of
+from cloverleaf.process_settings import AgentSettings, SimSettings, TargetSettings
 from cloverleaf.text import format_summary, membership_summary
 
 log = logging.getLogger("cloverleaf")
@@ -99,23 +99,9 @@ def cmd_agent(args: argparse.Namespace) -> int:
 
 
 def cmd_target(args: argparse.Namespace) -> int:
-    from cloverleaf.processes import serve_target
-    from cloverleaf.target_source import SourceConfig
+    from cloverleaf.process_entry import run_target
 
-    scenario = scenario_of(args.scenario, None)
-    ids = [t.id for t in scenario.targets]
-    target = args.target or (ids[0] if ids else "")
-    if target not in ids:
-        raise ScenarioError(f"--target: no target {target!r} in {scenario.name} ({ids})")
-    mesh = mesh_options(overrides(MeshSettings, args, prefix="mesh__"), scenario.name, "client", f"source-{target}")
-    kind = "mavlink" if args.mavlink else "file" if args.file else "detections"
-    cfg = SourceConfig(kind=kind, target=target, mission=mesh.mission, home_lat_deg=scenario.home_lat_deg,
-                       home_lon_deg=scenario.home_lon_deg,
-                       mission_start_unix_s=mission_start(args.mission_start, scenario),
-                       connection=args.mavlink, sysid=args.sysid, component=args.component, message=args.message,
-                       time_source=args.time_source, tlog=args.tlog, file=args.file, follow=args.follow,
-                       sigma_m=args.sigma)
-    return serve_target(cfg, mesh)
+    return run_target(settings_from_args(TargetSettings, args))
 
 
 def cmd_router(args: argparse.Namespace) -> int:

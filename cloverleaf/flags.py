@@ -70,7 +70,7 @@ def add_settings(parser: Any, cls: type[Any], prefix: str = "", *, title: str | 
         if fl is None or fl.hidden:
             continue
         kw: dict[str, Any] = {"help": fl.help or None, "default": argparse.SUPPRESS}
-        if fl.metavar or not fl.positional:
+        if fl.metavar or not (fl.positional or isinstance(fl.choices, tuple)):  # fixed choices show as {a,b}
             kw["metavar"] = fl.metavar or f.name.upper()
         if callable(fl.choices):
             kw["choices"] = LazyChoices(fl.choices)
@@ -85,7 +85,7 @@ def add_settings(parser: Any, cls: type[Any], prefix: str = "", *, title: str | 
         item = typing.get_args(tp)[0] if fl.repeat else _scalar(tp)
         if item is bool and not fl.parse:
             kw["action"] = "store_true"
-            del kw["metavar"]
+            kw.pop("metavar", None)
         else:
             kw["type"] = fl.parse or item
             if fl.repeat:

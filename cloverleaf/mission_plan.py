@@ -17,8 +17,16 @@ from typing import Any
 
 from cloverleaf.agents.faults import PlanFaultSettings
 from cloverleaf.kernel.tables import ScenarioError
-from cloverleaf.process_settings import AgentSettings, FixSettings, MeshSettings, SimSettings, ViewSettings
-from cloverleaf.view_launch import view_command
+from cloverleaf.process_settings import (
+    AgentSettings,
+    FixSettings,
+    MeshSettings,
+    SimSettings,
+    TargetSettings,
+    ViewerSettings,
+    ViewSettings,
+)
+from cloverleaf.view_launch import viewer_settings
 
 
 @dataclass(frozen=True)
@@ -59,6 +67,9 @@ class LaunchConfig:
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
 
 
+ProcessSettings = SimSettings | AgentSettings | TargetSettings | ViewerSettings
+
+
 def free_port(kind: int = socket.SOCK_STREAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
@@ -71,7 +82,7 @@ class Child:
 
     name: str  # "sim", "viewer", "target" or a vehicle id; its run log is LOGS/<name>.jsonl
     argv: tuple[str, ...]
-    settings: SimSettings | AgentSettings | None = None
+    settings: ProcessSettings | None = None
     config: Path | None = None
 
 
@@ -100,7 +111,7 @@ class MissionPlan:
         return frozenset(f.agent for f in self.faults if f.kind == "join")
 
 
-def _child(name: str, command: str, settings: SimSettings | AgentSettings, workdir: Path) -> Child:
+def _child(name: str, command: str, settings: ProcessSettings, workdir: Path) -> Child:
     config = workdir / f"{name}.json"
     return Child(name=name, argv=(command, "--config", str(config)), settings=settings, config=config)
 
@@ -140,16 +151,15 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
             event_log=str(logs / f"{vid}.jsonl"), faults=cfg.plan_faults, mesh=mesh, **link), workdir))
     target = None
     if cfg.field or cfg.target_file:  # the target source: the rover over MAVLink, or a track file
-        source = (["--mavlink", f"udpout:127.0.0.1:{rover_port}", "--sysid", "10"] if cfg.field else
-                  ["--file", str(cfg.target_file), "--follow", "ticks" if cfg.clock == "lockstep" else "utc"])
-        target = Child(name="target", argv=("target", cfg.scenario, *source, "--mission", mission, "--mission-start",
-                                            start_text, "--connect", endpoint,
-                                            *(["--tls", str(cfg.tls_dir)] if cfg.tls_dir else [])))
-    view = view_command([], cfg.scenario, mission, endpoint, start, cfg.view, cfg.tls_dir)
+        source: dict[str, Any] = ({"mavlink": f"udpout:127.0.0.1:{rover_port}", "sysid": 10} if cfg.field else
+                                  {"file": cfg.target_file, "follow": "ticks" if cfg.clock == "lockstep" else "utc"})
+        target = _child("target", "target", TargetSettings(scenario=cfg.scenario, mission_start=start_text, mesh=mesh,
+                                                          **source), workdir)
+    view = viewer_settings(cfg.scenario, mission, endpoint, start, cfg.view, cfg.tls_dir)
     return MissionPlan(
         mission=mission, endpoint=endpoint, start_unix_s=start, duration_s=scenario.duration_s, workdir=workdir,
         logs=logs, record_file=record_file, log_level=cfg.log_level, sim=_child("sim", "sim", sim, workdir),
-        viewer=Child(name="viewer", argv=tuple(view)) if view else None, viewer_ready_s=60.0 + cfg.view.view_wait_s,
+        viewer=_child("viewer", "view", view, workdir) if view else None, viewer_ready_s=60.0 + cfg.view.view_wait_s,
         target=target, agents=tuple(agents), faults=tuple(sorted(cfg.faults, key=lambda f: f.t_s)),
         wall_limit_s=cfg.timeout_s or 300.0 + 5.0 * scenario.duration_s / max(cfg.speed, 1e-3),
         grace_s=cfg.grace_s, quiet=cfg.quiet)

@@ -10,7 +10,7 @@ from dataclasses import replace
 from typing import Any
 
 from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
-from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings
+from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings, TargetSettings, ViewerSettings
 
 
 def scenario_of(path: str, scheme: str | None) -> Any:
@@ -74,7 +74,7 @@ def run_sim(s: SimSettings) -> int:
     from cloverleaf.sim.fleet import FleetOptions
     from cloverleaf.sim.node import SimConfig
     from cloverleaf.sim.truth.fixes import FixOptions
-    from cloverleaf.view_launch import sim_view_command
+    from cloverleaf.view_launch import sim_viewer
 
     scenario = scenario_of(s.scenario, s.scheme)
     mesh = mesh_options(s.mesh, scenario.name, "router", "sim")
@@ -96,8 +96,8 @@ def run_sim(s: SimSettings) -> int:
                     ready_timeout_s=s.ready_timeout_s, wait_for_agents=not s.no_agents,
                     link="mavlink" if ports else "direct", fleet=fleet, fixes=fixes, late=s.join,
                     event_log=s.event_log)
-    view = sim_view_command(s.view, s.scenario, mesh.mission, mesh.listen, start, s.mesh.tls)
-    return serve_sim(scenario, mesh, cfg, s.run_record, Reporter(s.events), s.progress or s.events, start, view)
+    viewer = sim_viewer(s.view, s.scenario, mesh.mission, mesh.listen, start, s.mesh.tls)
+    return serve_sim(scenario, mesh, cfg, s.run_record, Reporter(s.events), s.progress or s.events, start, viewer)
 
 
 def run_agent(s: AgentSettings) -> int:
@@ -130,3 +130,37 @@ def run_agent(s: AgentSettings) -> int:
                       stale_after_s=s.stale_after_s, faults=s.faults, event_log=s.event_log,
                       targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter)
     return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))
+
+
+def run_target(s: TargetSettings) -> int:
+    from cloverleaf.processes import serve_target
+    from cloverleaf.target_source import SourceConfig
+
+    sources = [k for k, given in (("mavlink", s.mavlink), ("file", s.file), ("detections", s.detections)) if given]
+    if len(sources) != 1:
+        raise ScenarioError("target: exactly one source: --mavlink, --file or --detections"
+                            + (f" (given: {', '.join(sources)})" if sources else ""))
+    scenario = scenario_of(s.scenario, None)
+    ids = [t.id for t in scenario.targets]
+    target = s.target or (ids[0] if ids else "")
+    if target not in ids:
+        raise ScenarioError(f"--target: no target {target!r} in {scenario.name} ({ids})")
+    mesh = mesh_options(s.mesh, scenario.name, "client", f"source-{target}")
+    cfg = SourceConfig(kind=sources[0], target=target, mission=mesh.mission, home_lat_deg=scenario.home_lat_deg,
+                       home_lon_deg=scenario.home_lon_deg,
+                       mission_start_unix_s=mission_start(s.mission_start, scenario), connection=s.mavlink,
+                       sysid=s.sysid, component=s.component, message=s.message, time_source=s.time_source,
+                       tlog=s.tlog, file=s.file, follow=s.follow, sigma_m=s.sigma_m)
+    return serve_target(cfg, mesh)
+
+
+def run_view(s: ViewerSettings) -> int:
+    from cloverleaf.child_events import Reporter
+    from cloverleaf.live_view import ViewConfig
+    from cloverleaf.processes import serve_view
+
+    scenario = scenario_of(s.scenario, None)
+    mesh = mesh_options(s.mesh, scenario.name, "client", "viewer")
+    cfg = ViewConfig(mission=mesh.mission, host=s.host, port=s.port or None, record_mcap=s.record_mcap,
+                     wait_client_s=s.wait_client_s, mission_start_unix_s=mission_start(s.mission_start, scenario))
+    return serve_view(scenario, cfg, mesh, Reporter(s.events))

@@ -150,7 +150,8 @@ class SimSettings:
 class AgentSettings:
     """`cloverleaf agent`: one aircraft's planner; needs only the scenario file and the mesh."""
 
-    vehicle_id: str = setting("", flag="--id", help="vehicle id in the scenario, e.g. uav1 (required; or in --config)")
+    vehicle_id: str = setting("", flag="--id", metavar="ID",
+                              help="vehicle id in the scenario, e.g. uav1 (required; or in --config)")
     scenario: str = setting("", positional=True, help="scenario TOML file (see scenarios/); or in --config")
     clock: str = setting("lockstep", choices=CLOCKS, help=CLOCK_HELP)
     scheme: str | None = setting(None, choices=scheme_choices, help="override the scenario's coordination scheme")
@@ -173,6 +174,47 @@ class AgentSettings:
                                     "(NTP/chrony/PTP)")
     tlog: str | None = setting(None, metavar="FILE", help="--mavlink: write every MAVLink message in and out to "
                                                           "FILE (.tlog)")
+    mission_start: str | None = setting(None, metavar="UTC", help=START_HELP)
+    mesh: MeshSettings = field(default_factory=MeshSettings)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetSettings:
+    """`cloverleaf target`: publish target/<id> fixes from one source (exactly one of
+    `mavlink`, `file`, `detections`)."""
+
+    scenario: str = setting("", positional=True, help="scenario TOML file (see scenarios/); or in --config")
+    target: str | None = setting(None, help="the target's id (default: the scenario's first)")
+    mavlink: str | None = setting(None, metavar="CONNECTION", help="source: a tracker or ground vehicle over MAVLink")
+    file: str | None = setting(None, metavar="TRACK",
+                               help="source: a track file (CSV or GeoJSON of time, lat, lon) to replay")
+    detections: bool = setting(False, help="source: relay JSON detections from detection/<id> "
+                                           "(schema: protocol/detection.py)")
+    sysid: int = setting(10, metavar="N", help="--mavlink: the tracked system's id")
+    component: int = setting(1, metavar="N", help="--mavlink: its component id")
+    message: str = setting("GLOBAL_POSITION_INT", choices=("GLOBAL_POSITION_INT", "FOLLOW_TARGET"),
+                           help="--mavlink: the message that carries the fix")
+    time_source: str = setting("gps", choices=TIME_SOURCES, help="--mavlink: where UTC comes from")
+    tlog: str | None = setting(None, metavar="FILE", help="--mavlink: write every MAVLink message to FILE (.tlog)")
+    follow: str = setting("ticks", choices=("ticks", "utc"),
+                          help="--file: replay against the simulator's lockstep ticks, or against UTC")
+    sigma_m: float = setting(5.0, flag="--sigma", metavar="M", help="the fixes' position uncertainty")
+    mission_start: str | None = setting(None, metavar="UTC", help=START_HELP)
+    mesh: MeshSettings = field(default_factory=MeshSettings)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ViewerSettings:
+    """`cloverleaf view`: the mission, read-only, to Foxglove and/or an MCAP file."""
+
+    scenario: str = setting("", positional=True, help="scenario TOML file (see scenarios/); or in --config")
+    host: str = setting("127.0.0.1", help="where the Foxglove WebSocket server binds")
+    port: int = setting(8765, help="its port (0: no live server, record only)")
+    record_mcap: str | None = setting(None, metavar="FILE.mcap", help="also write every channel to an MCAP file")
+    wait_client_s: float = setting(0.0, flag="--wait-client", metavar="S",
+                                   help="wait up to S seconds for a Foxglove client before reporting ready "
+                                        "(to watch from t=0)")
+    events: bool = setting(False, help="stdout: JSON events (ready), for a launcher")
     mission_start: str | None = setting(None, metavar="UTC", help=START_HELP)
     mesh: MeshSettings = field(default_factory=MeshSettings)
 

@@ -27,6 +27,7 @@ from cloverleaf.coordinator.assignment import TargetAssigner
 from cloverleaf.kernel.clock import format_utc
 from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.live_view import ViewConfig
+from cloverleaf.process_settings import ViewerSettings
 from cloverleaf.protocol.transport import Transport
 from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
 from cloverleaf.sim.node import SimConfig, SimNode
@@ -86,17 +87,21 @@ def on_shutdown(stop: Callable[[], None]) -> None:
 
 
 def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path: str | None, report: Reporter,
-              progress: bool, mission_start_unix_s: float | None = None, view_cmd: list[str] | None = None) -> int:
+              progress: bool, mission_start_unix_s: float | None = None, viewer: ViewerSettings | None = None) -> int:
     """The simulator on the mesh; `report` tells the launcher (or the person) how to reach
     it, when it is ready and, with `progress`, how far the mission is."""
     transport = ZenohTransport(mesh.settings())
-    viewer = None
+    view = None
     try:
         node = SimNode(scenario, cfg, transport)
-        if view_cmd:  # `sim --view`: the viewer beside it, ready before the agents can start
+        if viewer is not None:  # `sim --view`: the viewer beside it, ready before the agents can start
+            import tempfile
+
             from cloverleaf.view_launch import start_view
 
-            viewer = start_view(view_cmd, dict(os.environ), 120.0)
+            config = Path(tempfile.mkdtemp(prefix="cloverleaf-view-")) / "viewer.json"
+            view = start_view([sys.executable, "-m", "cloverleaf.cli", "--log-level", "warning"], viewer, config,
+                              dict(os.environ), 120.0)
         on_shutdown(node.stop)
         for ep in mesh.listen:
             report(Announce(f"listening {ep}"))
@@ -116,9 +121,9 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
             log.info("wrote run record %s", record_path)
         return 0 if not node.stop_event.is_set() else 130
     finally:
-        if viewer is not None:
-            viewer.terminate()
-            viewer.wait(timeout=30)
+        if view is not None:
+            view.terminate()
+            view.wait(timeout=30)
         transport.close()
 
 

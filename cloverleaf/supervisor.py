@@ -26,6 +26,7 @@ from cloverleaf.child_events import Announce, NotReady, Progress, Ready, decode
 from cloverleaf.kernel.eventlog import last_record
 from cloverleaf.kernel.settings import save
 from cloverleaf.mission_plan import Child, Fault, MissionPlan
+from cloverleaf.process_settings import ViewerSettings
 from cloverleaf.processes import PARENT_ENV
 from cloverleaf.view_launch import start_view
 
@@ -84,8 +85,10 @@ class Supervisor:
         sim = self.spawn(plan.sim, subprocess.PIPE)
         announced = self._await_ready(sim)
         (plan.logs / "endpoints.txt").write_text("\n".join(announced) + "\n")
-        if plan.viewer is not None:  # before the agents: the viewer sees the mission from its first message
-            viewer = start_view([*self.base, *plan.viewer.argv], self.env, plan.viewer_ready_s)
+        v = plan.viewer
+        if v is not None and isinstance(v.settings, ViewerSettings) and v.config is not None:
+            # before the agents: the viewer sees the mission from its first message
+            viewer = start_view(self.base, v.settings, v.config, self.env, plan.viewer_ready_s)
             self.procs.append(viewer)
             self.names[viewer.pid] = "viewer"
         if plan.target is not None:
