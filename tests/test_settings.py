@@ -14,7 +14,15 @@ from cloverleaf.cli import build_parser
 from cloverleaf.flags import settings_from_args
 from cloverleaf.kernel.settings import from_dict, load, save
 from cloverleaf.mission_plan import Fault, LaunchConfig, plan_mission
-from cloverleaf.process_settings import AgentSettings, FixSettings, MeshSettings, SimSettings, ViewSettings
+from cloverleaf.process_settings import (
+    AgentSettings,
+    FixSettings,
+    MeshSettings,
+    SimSettings,
+    TargetSettings,
+    ViewerSettings,
+    ViewSettings,
+)
 
 SIM = SimSettings(scenario="s.toml", clock="realtime", scheme="consensus", speed=2.5, run_record="r.json",
                   events=True, link="mavlink", mavlink_ports=(14561, 14562), boot_s=(100.0, 60.0),
@@ -29,7 +37,11 @@ AGENT = AgentSettings(vehicle_id="uav2", scenario="s.toml", scheme="sequential",
                       mesh=MeshSettings(mission="m", connect=("tcp/127.0.0.1:7447", "tcp/10.0.0.1:7447")))
 
 
-@pytest.mark.parametrize("settings", [SIM, AGENT, SimSettings(), AgentSettings(), LaunchConfig(scenario="s.toml")])
+@pytest.mark.parametrize("settings", [
+    SIM, AGENT, SimSettings(), AgentSettings(), LaunchConfig(scenario="s.toml"),
+    TargetSettings(scenario="s.toml", file="t.csv", follow="utc", sigma_m=2.5, mesh=MeshSettings(connect=("tcp/h:1",))),
+    ViewerSettings(scenario="s.toml", port=0, record_mcap="x.mcap", wait_client_s=3.0, events=True),
+])
 def test_settings_round_trip_exactly_through_their_file(settings, tmp_path):
     back = load(type(settings), save(settings, tmp_path / "c.json"))
     assert back == settings and type(back.__dict__) is dict
@@ -126,3 +138,20 @@ def test_the_mission_plan_is_data_built_once(scenario_dir):
         assert isinstance(a, AgentSettings) and a.faults.plan_loss == 0.1 and a.engage
         assert a.mesh.connect == (plan.endpoint,) and a.mission_start == f"{plan.start_unix_s:.0f}"
     assert plan.viewer is None and plan.target is None
+
+
+def test_a_field_rehearsal_with_a_viewer_plans_every_child_with_its_settings(scenario_dir):
+    from cloverleaf.process_entry import scenario_of
+
+    cfg = LaunchConfig(scenario=str(scenario_dir / "case4.toml"), field=True,
+                       view=ViewSettings(view=True, view_port=9001, view_wait_s=4.0))
+    plan = plan_mission(cfg, scenario_of(cfg.scenario, None), "case4-1")
+    sim, target, viewer = plan.sim.settings, plan.target, plan.viewer
+    assert isinstance(sim, SimSettings) and sim.stamping == "ardupilot" and sim.boot_s == (100.0, 60.0)
+    assert target is not None and isinstance(target.settings, TargetSettings)
+    assert target.settings.mavlink and target.settings.mesh.connect == (plan.endpoint,)
+    assert sim.fixes.target_fixes == "rover" and target.settings.mavlink.endswith(f":{sim.fixes.rover_ports[0]}")
+    assert viewer is not None and viewer.argv == ("view", "--config", str(plan.workdir / "viewer.json"))
+    assert viewer.settings == ViewerSettings(scenario=cfg.scenario, port=9001, wait_client_s=4.0, events=True,
+                                             mission_start=f"{plan.start_unix_s:.0f}",
+                                             mesh=MeshSettings(mission="case4-1", connect=(plan.endpoint,)))
