@@ -1,7 +1,10 @@
 """The `cloverleaf` command line.
 
-argparse only lives here; each sub-command calls one function of the package with a
-typed configuration, so the same behaviour is reachable from Python and from tests.
+argparse lives here (and in `cloverleaf.flags`, which generates the process commands'
+flags from their settings dataclasses); each sub-command calls one function of the
+package with a typed configuration, so the same behaviour is reachable from Python and
+from tests. Building the parser imports no models and no network: the commands module
+is imported only once a command runs.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from typing import Any
 
 from cloverleaf.agents.faults import PlanFaultSettings
 from cloverleaf.flags import LazyChoices, add_settings
+from cloverleaf.kernel.clock import CLOCKS
 from cloverleaf.kernel.tables import ScenarioError
 from cloverleaf.process_settings import (
     GROUPS,
@@ -89,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     launch = sub.add_parser("launch", help="start the simulator and one agent process per vehicle on this machine")
     launch.add_argument("scenario")
-    launch.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep",
+    launch.add_argument("--clock", choices=CLOCKS, default="lockstep",
                         help="lockstep: the simulator waits for each cycle's plans (reproducible); "
                              "realtime: wall clock x --speed, plans take effect when they arrive")
     launch.add_argument("--scheme", choices=_schemes(True), metavar="SCHEME",
