@@ -3,7 +3,7 @@
 It subscribes to what the mission already says on the mesh (vehicle states, plans, target
 fixes, agents' status, liveliness, ticks), publishes nothing, and turns it into Foxglove
 channels through the `foxglove-sdk` package: its WebSocket server (live, Foxglove's
-"Foxglove WebSocket" connection) and/or its MCAP writer (`--record`), the same channels in
+"Foxglove WebSocket" connection) and/or its MCAP writer (`--record-mcap`), the same channels in
 both. Zenoh callbacks only queue the raw bytes (a bounded queue; when full the sample is
 counted and dropped), so a slow or absent viewer never holds up the mission.
 

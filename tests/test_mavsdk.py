@@ -1,5 +1,5 @@
 """An independent MAVLink client against the simulated autopilot: MAVSDK (the native
-binding, `mavsdk` >= 4) connects to `cloverleaf sim --mavlink` as a ground station would,
+binding, `mavsdk` >= 4) connects to `cloverleaf sim --link mavlink` as a ground station would,
 and reads home, position, attitude, flight mode and a parameter; its `goto_location`
 (which always sends DO_REPOSITION with NaN yaw, "keep heading") flies the vehicle there."""
 
