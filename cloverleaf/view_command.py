@@ -1,10 +1,11 @@
 """`cloverleaf view` on the command line.
 
-    cloverleaf view SCENARIO --connect tcp/HOST:7447 [--mission M] [--port 8765] [--record F.mcap]
+    cloverleaf view SCENARIO --connect tcp/HOST:7447 [--mission M] [--port 8765] [--record-mcap F.mcap]
 
 joins the mission's mesh read-only (`cloverleaf.live_view`) and serves it to Foxglove on
 ws://HOST:PORT ("Open connection" → "Foxglove WebSocket"), and/or records it to MCAP.
 `launch --view` and `sim --view` start it as one more process (`cloverleaf.view_launch`).
+Its settings are `process_settings.ViewerSettings`.
 """
 
 from __future__ import annotations
@@ -12,32 +13,19 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from cloverleaf.flags import add_settings, settings_from_args
+from cloverleaf.process_settings import GROUPS, ViewerSettings
 
-def add_view_parser(sub: Any, add_mesh_args: Any, add_time_arg: Any) -> None:
+
+def add_view_parser(sub: Any) -> None:
     view = sub.add_parser("view", help="watch a mission live in Foxglove (WebSocket) and/or record it to MCAP; "
                                        "read-only on the mesh")
-    view.add_argument("scenario")
-    view.add_argument("--host", default="127.0.0.1", help="where the Foxglove WebSocket server binds")
-    view.add_argument("--port", type=int, default=8765, help="its port (0: no live server, record only)")
-    view.add_argument("--record", metavar="FILE.mcap", help="also write every channel to an MCAP file")
-    view.add_argument("--wait-client", type=float, default=0.0, metavar="S",
-                      help="wait up to S seconds for a Foxglove client before reporting ready (to watch from t=0)")
-    add_time_arg(view)
-    add_mesh_args(view)
+    view.add_argument("--config", metavar="FILE", help="the viewer's settings as JSON; flags override it")
+    add_settings(view, ViewerSettings, groups=GROUPS)
     view.set_defaults(func=cmd_view)
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from cloverleaf.commands import _default_endpoint, _mesh, _start
-    from cloverleaf.coordinator import scheme_names
-    from cloverleaf.kernel.scenario import load_scenario
-    from cloverleaf.live_view import ViewConfig
-    from cloverleaf.processes import serve_view
+    from cloverleaf.process_entry import run_view
 
-    scenario = load_scenario(args.scenario, scheme_names())
-    mesh = _mesh(args, scenario.name, "client", "viewer")
-    if not mesh.connect and not mesh.zenoh_config:
-        mesh = type(mesh)(**{**mesh.__dict__, "connect": (_default_endpoint(args),)})
-    cfg = ViewConfig(mission=mesh.mission, host=args.host, port=args.port or None, record_mcap=args.record,
-                     wait_client_s=args.wait_client, mission_start_unix_s=_start(args, scenario))
-    return serve_view(scenario, cfg, mesh)
+    return int(run_view(settings_from_args(ViewerSettings, args)))

@@ -1,35 +1,26 @@
 """The simulator: truth, fleets (plans flown directly or through simulated autopilots
 over MAVLink), the mission and its clocks, the simulator process's node, run records
-and the figures of a run."""
+and the figures of a run.
+
+Each name is imported on first use (`__getattr__`), so importing one module of the
+package does not import them all (`cloverleaf --help` stays light)."""
+
+from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from cloverleaf.sim.clock import Lockstep, Realtime, make_clock
-from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
-from cloverleaf.sim.fleets import FLEETS, make_fleet
-from cloverleaf.sim.mission import Mission
-from cloverleaf.sim.node import SimConfig, SimNode
-from cloverleaf.sim.reporting.extra import RunExtra
-from cloverleaf.sim.reporting.record import Recorder, RunRecord, load_record, save_record
-from cloverleaf.sim.reporting.summary import summarize
-from cloverleaf.sim.truth.world import World
-
-if TYPE_CHECKING:  # the figures need the [report] extra: imported on first use
+if TYPE_CHECKING:
+    from cloverleaf.sim.clock import Lockstep, Realtime, make_clock
+    from cloverleaf.sim.fleet import DirectFleet, Fleet, FleetOptions
+    from cloverleaf.sim.fleets import FLEETS, make_fleet
+    from cloverleaf.sim.mission import Mission
+    from cloverleaf.sim.node import SimConfig, SimNode
+    from cloverleaf.sim.reporting.extra import RunExtra
     from cloverleaf.sim.reporting.plot import plot_run
+    from cloverleaf.sim.reporting.record import Recorder, RunRecord, load_record, save_record
     from cloverleaf.sim.reporting.report import write_report
-
-
-def __getattr__(name: str) -> Any:
-    if name == "plot_run":
-        from cloverleaf.sim.reporting.plot import plot_run
-
-        return plot_run
-    if name == "write_report":
-        from cloverleaf.sim.reporting.report import write_report
-
-        return write_report
-    raise AttributeError(f"module 'cloverleaf.sim' has no attribute {name!r}")
-
+    from cloverleaf.sim.reporting.summary import summarize
+    from cloverleaf.sim.truth.world import World
 
 __all__ = [
     "FLEETS",
@@ -53,3 +44,36 @@ __all__ = [
     "summarize",
     "write_report",
 ]
+
+_WHERE = {
+    "DirectFleet": "cloverleaf.sim.fleet",
+    "FLEETS": "cloverleaf.sim.fleets",
+    "Fleet": "cloverleaf.sim.fleet",
+    "FleetOptions": "cloverleaf.sim.fleet",
+    "Lockstep": "cloverleaf.sim.clock",
+    "Mission": "cloverleaf.sim.mission",
+    "Realtime": "cloverleaf.sim.clock",
+    "RunExtra": "cloverleaf.sim.reporting.extra",
+    "make_clock": "cloverleaf.sim.clock",
+    "Recorder": "cloverleaf.sim.reporting.record",
+    "RunRecord": "cloverleaf.sim.reporting.record",
+    "SimConfig": "cloverleaf.sim.node",
+    "SimNode": "cloverleaf.sim.node",
+    "World": "cloverleaf.sim.truth.world",
+    "load_record": "cloverleaf.sim.reporting.record",
+    "make_fleet": "cloverleaf.sim.fleets",
+    "plot_run": "cloverleaf.sim.reporting.plot",
+    "save_record": "cloverleaf.sim.reporting.record",
+    "summarize": "cloverleaf.sim.reporting.summary",
+    "write_report": "cloverleaf.sim.reporting.report",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        import importlib
+
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
