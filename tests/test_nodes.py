@@ -1,5 +1,5 @@
 """Agent and simulator nodes over the in-memory transport (fast; the real mesh is
-exercised by test_mesh_processes.py)."""
+exercised by test_launch.py)."""
 
 import threading
 import time
@@ -202,7 +202,7 @@ def test_the_simulator_does_not_fly_a_mission_without_its_agents(case4):
 def test_an_agent_whose_solves_fail_asks_its_link_to_loiter(case4):
     """The vehicle-link contract's `loiter`: with no good plan to fall back on, the agent
     hands the aircraft to the link's safe loiter (through MAVLink: the autopilot's own
-    circle over the guided point, tests/test_mavlink.py) and counts it."""
+    circle over the guided point, tests/test_sim_autopilot.py) and counts it."""
     bus = MemoryBus()
     keys = Keys("m")
     agent = make_agent(case4, "uav2", bus)
