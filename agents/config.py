@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from cloverleaf.agents.faults import PlanFaultSettings
 from cloverleaf.kernel.config import Fence, PlannerConfig
 from cloverleaf.kernel.target_filter import FilterSettings
+from cloverleaf.protocol.door import Bounds
 from cloverleaf.protocol.mavlink.modes import ROLL_LEAD_S, SPEED_LEAD_S
 
 
@@ -31,6 +32,8 @@ class AgentConfig:
     # lockstep: a state stamped this near the tick is carried to it (telemetry is stamped when
     # sent, a few ms after the step); under half a step, so the previous step never counts
     state_tolerance_s: float = 0.05
+    # what a message of this mission can plausibly say (protocol.door); None: no door
+    bounds: Bounds | None = None
 
     @property
     def position(self) -> int:

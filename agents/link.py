@@ -22,6 +22,7 @@ from cloverleaf.kernel.config import Fence
 from cloverleaf.kernel.models import Limits
 from cloverleaf.kernel.plan import Plan, VehicleState
 from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.protocol.door import Bounds
 from cloverleaf.protocol.keys import Keys
 from cloverleaf.protocol.transport import Transport
 
@@ -55,6 +56,7 @@ class LinkContext:
     engage: bool = False
     time_source: str = "gps"
     tlog: str | None = None
+    bounds: Bounds | None = None  # what a state of this mission can plausibly say (protocol.door)
 
     @staticmethod
     def for_vehicle(scenario: Scenario, vehicle_id: str, keys: Keys, transport: Transport,
@@ -63,7 +65,7 @@ class LinkContext:
         v = scenario.vehicle(vehicle_id)
         return LinkContext(vehicle_id=vehicle_id, keys=keys, transport=transport, alt_m=v.alt_m, limits=v.limits,
                            home_lat_deg=scenario.home_lat_deg, home_lon_deg=scenario.home_lon_deg, address=address,
-                           fence=scenario.fence, **link)
+                           fence=scenario.fence, bounds=Bounds.for_scenario(scenario), **link)
 
 
 class VehicleLink(Protocol):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from cloverleaf.agents.link import LinkContext, LinkHealth
 from cloverleaf.kernel.plan import Plan, VehicleState
+from cloverleaf.protocol.door import Door
 from cloverleaf.protocol.inbox import Inbox
 from cloverleaf.protocol.messages import Message, StateMsg
 
@@ -18,8 +19,12 @@ class MeshLink:
         self.flying: Plan | None = None
         self.loitering = False
         self.released = False
-        self.inbox = Inbox(ctx.keys, self._on_message, maxsize=1000)
+        door = Door(ctx.bounds, self._now) if ctx.bounds is not None else None
+        self.inbox = Inbox(ctx.keys, self._on_message, maxsize=1000, door=door)
         self.inbox.listen(ctx.transport, ctx.keys.state(ctx.vehicle_id))
+
+    def _now(self) -> float | None:
+        return self._state.t_s if self._state is not None else None
 
     def _on_message(self, key: str, msg: Message) -> bool:
         if not isinstance(msg, StateMsg) or msg.vehicle != self.vehicle_id:

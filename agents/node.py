@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from cloverleaf.coordinator.assignment import TargetAssigner
 from cloverleaf.kernel.eventlog import EventLog
 from cloverleaf.kernel.plan import Plan, TargetTrack, VehicleState
 from cloverleaf.protocol.codec import encode
+from cloverleaf.protocol.door import Door
 from cloverleaf.protocol.inbox import Inbox
 from cloverleaf.protocol.keys import Keys
 from cloverleaf.protocol.messages import Message, PlanMsg, StatusMsg, TargetMsg, TickMsg
@@ -60,7 +62,8 @@ class AgentNode:
         self.link = link
         self.agent = PlanningAgent(cfg.vehicle_id, cfg.planner, cfg.replan_s)
         self.peers = PeerBook(cfg.vehicle_id, cfg.team, cfg.stale_after_s)
-        self.inbox = Inbox(self.keys, self._on_message, self._on_membership, cfg.queue_size)
+        door = Door(cfg.bounds, lambda: self.state.t_s if self.state is not None else None) if cfg.bounds else None
+        self.inbox = Inbox(self.keys, self._on_message, self._on_membership, cfg.queue_size, door)
         self.faults = PlanFaults(cfg.vehicle_id, cfg.faults, self.inbox.handle)
         self.stop_event = threading.Event()
         self.seq = 0
@@ -85,6 +88,17 @@ class AgentNode:
     def dropped(self) -> int:
         """Every message this agent counted and dropped, its link's included."""
         return self.inbox.dropped + self.link.health().dropped
+
+    def refused(self) -> tuple[tuple[str, int], ...]:
+        """What this agent refused, by reason: its inbox's, its mesh link's, and releases
+        its peers' own plans disproved."""
+        counts = Counter(self.inbox.refused)
+        link_inbox = getattr(self.link, "inbox", None)
+        if isinstance(link_inbox, Inbox):
+            counts.update(link_inbox.refused)
+        if self.peers.contradicted_releases:
+            counts["release contradicted by a later plan"] += self.peers.contradicted_releases
+        return tuple(sorted(counts.items()))[:64]
 
     def fetch_latest_plans(self, timeout_s: float = 1.0) -> int:
         """A late joiner asks every peer for its latest plan (their queryables)."""
@@ -111,7 +125,8 @@ class AgentNode:
         if isinstance(msg, TargetMsg):
             return self.targets.add(msg.target, msg.to_fix())
         if isinstance(msg, StatusMsg):
-            if self.peers.set_released(msg.sender, msg.state == "released"):
+            now = self.state.t_s if self.state is not None else 0.0
+            if self.peers.set_released(msg.sender, msg.state == "released", now):
                 self.log.write("peer_released" if msg.state == "released" else "peer_engaged", peer=msg.sender,
                                t_s=msg.t_s)
             return True
@@ -137,7 +152,7 @@ class AgentNode:
             sender=self.cfg.vehicle_id, seq=self._next_seq(), t_s=self.state.t_s if self.state else 0.0,
             state=state, replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
             safe_loiters=st.safe_loiters, unconverged=st.unconverged,
-            dropped_messages=self.dropped, late_peer_plans=self.peers.late_plans,
+            dropped_messages=self.dropped, late_peer_plans=self.peers.late_plans, refused=self.refused(),
             events=tuple(self.peers.events) if final else (),
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
             iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0),

@@ -23,6 +23,8 @@ class PeerBook:
         self.history: dict[str, deque[PlanMsg]] = {p: deque(maxlen=16) for p in self.peers}
         self.alive: set[str] = set()  # peers whose liveliness token is up
         self.released: set[str] = set()  # peers whose vehicle the pilot has taken: not flying plans
+        self.released_at: dict[str, float] = {}  # our mission time when each release was heard
+        self.contradicted_releases = 0  # releases the peer's own later plans proved false
         self.events: list[Event] = []
         self.late_plans = 0  # plans ignored because they were stale or already over
 
@@ -31,6 +33,14 @@ class PeerBook:
         if msg.sender not in self.history:
             return False
         self.history[msg.sender].append(msg)
+        heard = self.released_at.get(msg.sender)
+        if msg.sender in self.released and heard is not None and msg.t_s > heard:
+            # a released agent does not plan: this plan proves the release false (forged, without TLS)
+            self.released.discard(msg.sender)
+            del self.released_at[msg.sender]
+            self.contradicted_releases += 1
+            log.warning("%s: peer %s planned at t=%.1f s after its release was heard at t=%.1f s: not released",
+                        self.vehicle_id, msg.sender, msg.t_s, heard)
         return True
 
     def membership(self, agent: str, alive: bool, t_s: float) -> bool:
@@ -41,11 +51,16 @@ class PeerBook:
         self.events.append((agent, alive, t_s, time.time()))
         return True
 
-    def set_released(self, peer: str, released: bool) -> bool:
-        """Note a peer's vehicle released by its pilot (or engaged again); True if that changed."""
+    def set_released(self, peer: str, released: bool, now_s: float = 0.0) -> bool:
+        """Note a peer's vehicle released by its pilot (or engaged again), heard at our
+        mission time `now_s`; True if that changed."""
         if peer not in self.history or released == (peer in self.released):
             return False
         (self.released.add if released else self.released.discard)(peer)
+        if released:
+            self.released_at[peer] = now_s
+        else:
+            self.released_at.pop(peer, None)
         log.info("%s: peer %s %s", self.vehicle_id, peer, "released by its pilot" if released else "engaged again")
         return True
 

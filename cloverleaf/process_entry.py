@@ -105,6 +105,7 @@ def run_agent(s: AgentSettings) -> int:
     from cloverleaf.agents.link import LinkContext
     from cloverleaf.coordinator.assignment import team_assigner
     from cloverleaf.processes import serve_agent
+    from cloverleaf.protocol.door import Bounds
     from cloverleaf.protocol.keys import Keys
     from cloverleaf.protocol.transport import Transport
 
@@ -128,7 +129,8 @@ def run_agent(s: AgentSettings) -> int:
                       planner=scenario.planner_config(s.vehicle_id), replan_s=ps.replan_s, scheme=ps.scheme,
                       consensus_rounds=ps.consensus_rounds, clock=s.clock, peer_wait_s=s.peer_wait_s,
                       stale_after_s=s.stale_after_s, faults=s.faults, event_log=s.event_log,
-                      targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter)
+                      targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter,
+                      bounds=Bounds.for_scenario(scenario))
     return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))
 
 

@@ -46,8 +46,22 @@ def format_summary(summary: dict[str, Any]) -> str:
         if len(w.get("targets", {})) > 1:
             lines += [f"    {tid}: coverage {tw['coverage']:.3f} overlap {tw['overlap']:.3f}"
                       for tid, tw in w["targets"].items()]
+    lines += refused_lines(summary.get("refused"))
     lines += _vehicle_lines(summary.get("mesh", {}))
     return "\n".join(lines)
+
+
+def refused_lines(refused: dict[str, dict[str, int]] | None) -> list[str]:
+    """What each process dropped, by reason (a launch's; a one-process run has no mesh)."""
+    if refused is None:
+        return []
+    total = {who: sum(r.values()) for who, r in refused.items()}
+    out = ["  dropped messages: " + ", ".join(f"{who} {n}" for who, n in total.items())]
+    for who, reasons in refused.items():
+        if reasons:
+            ranked = sorted(reasons.items(), key=lambda r: -r[1])
+            out.append(f"    {who}: " + ", ".join(f"{why} {n}" for why, n in ranked))
+    return out
 
 
 def _vehicle_lines(mesh: dict[str, Any]) -> list[str]:

@@ -182,9 +182,21 @@ def _estimates(name: str, v: Any) -> tuple[tuple[str, tuple[float, float, float,
     return tuple(out)
 
 
+def _refused(name: str, v: Any) -> tuple[tuple[str, int], ...]:
+    if not isinstance(v, list) or len(v) > 64:
+        raise ProtocolError(f"field {name!r} must be a list of at most 64 [reason, count]")
+    out = []
+    for e in v:
+        if not isinstance(e, list) or len(e) != 2:
+            raise ProtocolError(f"field {name!r}: each entry is [reason, count]")
+        out.append((_text(name, e[0]), _int(name, e[1])))
+    return tuple(out)
+
+
 HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 # Fields added after version 1 was first published: absent in old messages, so optional.
-OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int},
+OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int,
+                                                     "refused": _refused},
                                           "plan": {"sent_unix_s": _float, "estimates": _estimates},
                                           "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
 

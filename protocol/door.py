@@ -24,6 +24,10 @@ from cloverleaf.protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, 
 
 AHEAD_S = 30.0  # a message may refer to this far after the receiver's mission time (a tick is one replan ahead)
 BEHIND_S = 600.0  # ... and this far before it (a slow link, a late status)
+# A receiver whose clock stood still (a frozen process, a link that came back) sees every
+# message far ahead: after this many in a row with nothing in the window between, it
+# follows them (a forger's one message cannot move its clock; a stream it cannot stop can).
+RESYNC_AFTER = 3
 SEQ_PER_S = 1000.0  # no sender publishes faster than this, so its counter cannot be larger
 SEQ_SLACK = 1_000_000  # start-up: agents count status messages while they wait for the mission
 WIND_MAX_M_S = 100.0
@@ -73,6 +77,8 @@ class Door:
         self.now_s = now_s  # the receiver's mission time (None: not known yet)
         self.refused: Counter[str] = Counter()
         self.last_reason = ""
+        self.resyncs = 0  # times the clock followed a run of messages far ahead of it
+        self._ahead_run = 0
         self._last_cycle: int | None = None
 
     def admit(self, msg: Message) -> bool:
@@ -118,8 +124,16 @@ class Door:
         if not -BEHIND_S <= t_s <= b.duration_s + AHEAD_S:
             return "time outside the mission"
         now = self.now_s()
-        if now is not None and not now - BEHIND_S <= t_s <= now + max(AHEAD_S, 2 * b.replan_s):
-            return "time far from the mission clock"
+        if now is None:
+            return None
+        if t_s < now - BEHIND_S:
+            return "time far behind the mission clock"
+        if t_s > now + max(AHEAD_S, 2 * b.replan_s):
+            self._ahead_run += 1
+            if self._ahead_run <= RESYNC_AFTER:
+                return "time far ahead of the mission clock"
+            self.resyncs += 1
+        self._ahead_run = 0
         return None
 
     def _seq(self, seq: int) -> str | None:
@@ -149,6 +163,9 @@ class Door:
         t = msg.t_nodes_s
         if abs(t[0] - msg.t_s) > b.step_s + 1e-6 or t[-1] - t[0] > PLAN_SPAN_MAX_S:
             return "plan times inconsistent"
+        now = self.now_s()
+        if now is not None and msg.t_s > now + b.replan_s + b.step_s + 1.0:
+            return "plan starts after the mission clock"  # a plan starts from a state already published
         s, u = msg.states, msg.controls
         if float(np.max(np.hypot(s[:, 0], s[:, 1]))) > b.radius_m:
             return "position beyond the mission's reach"

@@ -125,6 +125,7 @@ class StatusMsg:
     events: tuple[tuple[str, bool, float, float], ...] = ()
     safe_loiters: int = 0  # replans that gave up on the optimiser and flew the safe loiter
     unconverged: int = 0  # replans that flew a failed solve's iterate (no good plan left)
+    refused: tuple[tuple[str, int], ...] = ()  # messages this agent dropped, by reason (protocol.inbox)
 
 
 Message = PlanMsg | StateMsg | TargetMsg | TickMsg | StatusMsg

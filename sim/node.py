@@ -27,6 +27,7 @@ from cloverleaf.kernel.eventlog import EventLog
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.protocol.codec import encode
+from cloverleaf.protocol.door import Bounds, Door
 from cloverleaf.protocol.inbox import Inbox
 from cloverleaf.protocol.keys import Keys
 from cloverleaf.protocol.messages import Message, PlanMsg, StateMsg, StatusMsg, TickMsg
@@ -87,7 +88,8 @@ class SimNode:
         self.log = EventLog(cfg.event_log, "sim")
         self.agents = TeamStatus(self.team, self.log)
         self.joins = sorted(cfg.late, key=lambda j: j[1])  # lockstep: the late joiners still to wait for
-        self.inbox = Inbox(self.keys, self._on_message, self._membership, maxsize=100000)
+        self.door = Door(Bounds.for_scenario(scenario), lambda: self.world.t_s)
+        self.inbox = Inbox(self.keys, self._on_message, self._membership, maxsize=100000, door=self.door)
         self.inbox.watch(transport, self.keys.alive())
         self.inbox.listen(transport, self.keys.plan(), self.keys.status())
 
@@ -110,9 +112,10 @@ class SimNode:
             if msg.sent_unix_s > 0:  # publish to intake, on the two hosts' wall clocks
                 self.counters.plan_latency_s.append(time.time() - msg.sent_unix_s)
             self.cycle_plans[(msg.sender, msg.cycle, msg.round)] = plan
+            self.agents.on_plan(msg.sender, msg.t_s)
             if self.clock.adopts_on_arrival:
                 prev = self.plan_msgs.get(msg.sender)
-                if prev is None or msg.seq > prev.seq:
+                if prev is None or (msg.t_s, msg.seq) > (prev.t_s, prev.seq):  # a forged huge seq wins nothing
                     self.plan_msgs[msg.sender] = msg
                     self.mission.adopt({msg.sender: plan})
             return True
@@ -235,6 +238,11 @@ class SimNode:
         x.sim_dropped_messages, x.missing_plans = self.inbox.dropped, self.counters.missing_plans
         x.plan_latency_ms = latency_ms(self.counters.plan_latency_s)
         x.agent_dropped_messages = self.agents.dropped_messages()
+        refused = dict(self.inbox.refused)
+        if self.agents.contradicted_releases:
+            refused["release contradicted by a later plan"] = self.agents.contradicted_releases
+        x.sim_refused = dict(sorted(refused.items()))
+        x.agent_refused = {v: dict(st.refused) for v, st in self.agents.status.items()}
         return record
 
     def stop(self) -> None:

@@ -31,6 +31,8 @@ class TeamStatus:
         self.status: dict[str, StatusMsg] = {}
         self.membership: list[dict[str, Any]] = []  # the simulator's own observations
         self.agent_states: list[tuple[float, str, str]] = []  # (mission s, agent, new state)
+        self.released_at: dict[str, float] = {}  # mission time a "released" status arrived
+        self.contradicted_releases = 0  # "released" statuses its sender's later plans disproved
 
     def membership_change(self, agent: str, alive: bool, t_s: float) -> None:
         if agent not in self.team or alive == (agent in self.alive):
@@ -50,8 +52,21 @@ class TeamStatus:
         self.status[msg.sender] = msg
         if msg.state == "released":  # its pilot has the vehicle: not waited for
             self.ready.discard(msg.sender)
+            self.released_at.setdefault(msg.sender, t_s)
         elif msg.sender in self.alive and msg.state != "final":
             self.ready.add(msg.sender)
+            self.released_at.pop(msg.sender, None)
+
+    def on_plan(self, sender: str, plan_t_s: float) -> None:
+        """A released agent does not plan: a plan it made after its "released" status came
+        proves the status false (forged, without TLS), and it is waited for again."""
+        t = self.released_at.get(sender)
+        if t is not None and plan_t_s > t and sender in self.alive:
+            del self.released_at[sender]
+            self.ready.add(sender)
+            self.contradicted_releases += 1
+            log.warning("%s planned at t=%.1f s after a 'released' status at t=%.1f s: the status was false", sender,
+                        plan_t_s, t)
 
     def expected(self) -> list[str]:
         """The agents a lockstep cycle waits for: alive and reporting."""

@@ -42,9 +42,25 @@ def test_time_and_sequence_cannot_be_hijacked(bounds):
     s = samples()
     assert refused(bounds, dataclasses.replace(s["target"], t_s=1e9)) == "time outside the mission"
     assert refused(bounds, dataclasses.replace(s["state"], t_s=1e9)) == "time outside the mission"
-    assert refused(bounds, dataclasses.replace(s["state"], t_s=90.0), now=10.0) == "time far from the mission clock"
+    assert refused(bounds, dataclasses.replace(s["state"], t_s=90.0), now=10.0) == "time far ahead of the mission clock"
+    assert refused(bounds, dataclasses.replace(s["plan"], t_s=20.0, t_nodes_s=s["plan"].t_nodes_s + 10.0)) == \
+        "plan starts after the mission clock"
     assert refused(bounds, dataclasses.replace(s["plan"], seq=2**62 - 1)) == "sequence number beyond any sender's count"
     assert refused(bounds, dataclasses.replace(s["status"], seq=-1)) is not None
+
+
+def test_a_clock_that_stood_still_follows_a_run_of_messages_ahead(bounds):
+    state, now = samples()["state"], {"t": 10.0}
+    door = Door(bounds, lambda: now["t"])
+    admitted = []
+    for i in range(5):
+        msg = dataclasses.replace(state, t_s=80.0 + i)
+        admitted.append(door.admit(msg))
+        if admitted[-1]:
+            now["t"] = msg.t_s  # the receiver's clock follows what it accepts
+    assert admitted == [False, False, False, True, True]  # a thawed agent catches up after three
+    assert door.resyncs == 1
+    assert not door.admit(dataclasses.replace(state, t_s=84.0 + 50))  # then one forged message is refused again
 
 
 def test_finite_nonsense_is_refused(bounds):

@@ -35,6 +35,8 @@ class RunExtra:
     missing_plans: int | None = None
     plan_latency_ms: dict[str, float | int | None] | None = None
     agent_dropped_messages: dict[str, int | None] | None = None
+    sim_refused: dict[str, int] | None = None  # what the simulator dropped, by reason (protocol.inbox)
+    agent_refused: dict[str, dict[str, int]] | None = None  # each agent's, from its last status
     # the launcher's
     faults: list[dict[str, Any]] | None = None
     logs: str | None = None

@@ -118,6 +118,10 @@ def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | 
         lines.append(f"| {vid} | {_fmt(pv['coverage'])} | {_fmt(pv['first_sight_s'], '.1f')} | "
                      f"{_fmt(pv['max_range_m'], '.0f')} | {pv['replans']} | {pv['failed_solves']} | "
                      f"{_fmt(pv['solve_ms']['median'], '.2f')} |")
+    if summary.get("refused") is not None:
+        lines += ["", "## Messages dropped at the door", "", "| process | dropped | reasons |", "|---|---|---|"]
+        lines += [f"| {who} | {sum(r.values())} | {', '.join(f'{why}: {n}' for why, n in r.items()) or '—'} |"
+                  for who, r in summary["refused"].items()]
     lines += ["", "## Paths, footprints and the first plan", "", "![paths](paths.png)", "",
               "## Controls", "", "![controls](controls.png)", "",
               "## Distance to the target", "", "![ranges](ranges.png)", ""]
