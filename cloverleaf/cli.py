@@ -70,6 +70,10 @@ def _add_config_arg(p: argparse.ArgumentParser, what: str) -> None:
                    help=f"the {what}'s settings as JSON (as `cloverleaf launch` writes them); flags override it")
 
 
+INSIST_HELP = ("fly a mission estimated to need over 6 h on this machine (or, in realtime, more than it has) "
+               "instead of refusing it")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cloverleaf", allow_abbrev=False,
@@ -90,6 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--window", type=window, metavar="A:B", help="also report coverage over mission time A..B s")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
+    run.add_argument("--insist", action="store_true", help=INSIST_HELP)
     run.set_defaults(func="cmd_run")
 
     launch = sub.add_parser("launch", help="start the simulator and one agent process per vehicle on this machine")
@@ -118,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "--file` process; the simulator publishes none")
     launch.add_argument("--quiet", action="store_true")
     launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
+    launch.add_argument("--insist", action="store_true", help=INSIST_HELP)
     faults = launch.add_argument_group(GROUPS["faults"])
     faults.add_argument("--kill", action="append", default=[], metavar="AGENT@S",
                         help="SIGKILL the agent at mission time S (repeatable)")

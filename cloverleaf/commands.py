@@ -31,6 +31,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     check_outputs(args)
     scenario = scenario_of(args.scenario, args.scheme)
+    check_size(scenario, "lockstep", 1.0, args.insist)
     log.info("running %s: %d vehicle(s), %g s, scheme %s", scenario.name, len(scenario.vehicles),
              scenario.duration_s, scenario.planner.scheme)
     with tqdm(total=scenario.duration_s, unit="sim s", disable=args.quiet, file=sys.stderr,
@@ -44,6 +45,18 @@ def check_outputs(args: argparse.Namespace) -> None:
     """Before a run: the figures it is asked for need the [report] extra (say so now, not after it)."""
     if getattr(args, "plot", None) or getattr(args, "report", None):
         import cloverleaf.sim.reporting.report  # noqa: F401
+
+
+def check_size(scenario: Any, clock: str, speed: float, insist: bool) -> None:
+    """Before a run: a mission this machine cannot fly in a time anyone waits for (or, in
+    realtime, at all) is refused unless insisted on; a long one is announced."""
+    from cloverleaf.kernel.mission_size import size_problem
+
+    text, refuse = size_problem(scenario, clock, speed)
+    if refuse and not insist:
+        raise ScenarioError(f"{text}: refused (--insist flies it anyway)")
+    if text:
+        log.warning("%s", text)
 
 
 def _write_outputs(args: argparse.Namespace, record: Any, summary: dict[str, Any]) -> None:
@@ -128,6 +141,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from cloverleaf.sim.reporting.summary import summarize
 
     check_outputs(args)
+    check_size(scenario_of(args.scenario, args.scheme), args.clock, args.speed, args.insist)
     faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,

@@ -34,3 +34,18 @@ def test_a_long_mission_is_warned_about_not_refused(scenario_dir):
     s = load_scenario(scenario_dir / "case4.toml", scheme_names())
     text, refuse = size_problem(dataclasses.replace(s, duration_s=86_400.0))
     assert text and not refuse and "wall time" in text
+
+
+def test_the_cli_refuses_a_day_at_a_millisecond_step_unless_insisted(scenario_dir, tmp_path):
+    import subprocess
+    import sys
+
+    text = (scenario_dir / "case4.toml").read_text().replace("duration_s = 100.0", "duration_s = 86400.0")
+    text = text.replace("[planner]", "[sim]\nstep_s = 0.001\n\n[planner]", 1)
+    day = tmp_path / "day.toml"
+    day.write_text(text)
+    for cmd in ("run", "launch"):
+        out = subprocess.run([sys.executable, "-m", "cloverleaf.cli", cmd, str(day), "--quiet"], capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 2, out.stderr[-2000:]
+        assert "vehicle-steps" in out.stderr and "--insist flies it anyway" in out.stderr
