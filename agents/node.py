@@ -238,10 +238,19 @@ class AgentNode:
                 self.publish_status(self._state_name())
                 last_status = time.monotonic()
         self.link.release()
+        self._count_the_rest()
         self.publish_status("final")
         self.log.write("final", replans=self.agent.stats.replans, failed=self.agent.stats.failed_solves,
                        dropped=self.dropped, injected_losses=self.faults.losses)
         self.log.close()
+
+    def _count_the_rest(self, budget_s: float = 1.0) -> None:
+        """Take what is still queued before the final status, so its counts are complete (on
+        a busy machine a flood can be seconds behind); the plans and fixes change nothing now."""
+        deadline = time.monotonic() + budget_s
+        while self.inbox.drain(0.0) and time.monotonic() < deadline:
+            pass
+        self.link.state()  # drains the link's own intake
 
     def _state_name(self) -> str:
         return "released" if self.pilot.released else "planning" if self.agent.stats.replans else "ready"
