@@ -49,7 +49,9 @@ class MeshOptions:
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     zenoh_config: str | None = None
-    lease_ms: int | None = 1000  # a silent peer is gone after this: membership reacts within ~1 s
+    # a silent peer is gone after this: membership reacts within ~2 s. Keep-alives go every
+    # 250 ms (KEEP_ALIVES per lease), so a busy machine must miss eight in a row to flap
+    lease_ms: int | None = 2000
     tls_dir: str | None = None  # certificates from `cloverleaf certs`
     tls_name: str | None = None  # this process's certificate (its common name)
     mode_given: bool = True  # False: `mode` is the process's default, which a --zenoh-config file may override

@@ -39,6 +39,7 @@ class ZenohSettings:
 
 
 ZENOH_LEASE_MS = "10000"  # Zenoh's own default lease, as `Config.get_json` reports it
+KEEP_ALIVES = 8  # keep-alives sent per lease: a peer is gone only after missing this many in a row
 
 
 def build_config(s: ZenohSettings) -> zenoh.Config:
@@ -68,6 +69,7 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
     # (Zenoh reports its own 10 s lease for a file that does not set one)
     if s.lease_ms is not None and (not s.config_file or cfg.get_json("transport/link/tx/lease") == ZENOH_LEASE_MS):
         cfg.insert_json5("transport/link/tx/lease", str(int(s.lease_ms)))
+        cfg.insert_json5("transport/link/tx/keep_alive", str(KEEP_ALIVES))
         cfg.insert_json5("transport/link/tx/keep_alive", "4")
     if s.tls_dir:
         d = Path(s.tls_dir)

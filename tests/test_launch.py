@@ -207,7 +207,7 @@ def test_survivors_drop_a_dead_or_frozen_agent_and_keep_covering(scenario_dir, t
     out = run_launch(scenario_dir / "three_uav.toml", tmp_path, f"--{fault}", "uav3@40", "--window", "50:100")
     left = [m for m in out["membership"] if m["agent"] == "uav3" and m["event"] == "left"]
     assert {m["seen_by"] for m in left} >= {"sim", "uav1", "uav2"}
-    assert all(m["after_s"] is not None and m["after_s"] <= 2.0 for m in left)
+    assert all(m["after_s"] is not None and m["after_s"] <= 3.0 for m in left)  # the 2 s lease (processes.MeshOptions)
     assert out["window"]["coverage"] >= 0.93
     assert out["mesh"]["failures"] == {}  # an injected fault is not a failure
     assert out["per_vehicle"]["uav3"]["replans"] > 0  # its last interim counts are kept
