@@ -98,6 +98,8 @@ class AgentNode:
             counts.update(link_inbox.refused)
         if self.peers.contradicted_releases:
             counts["release contradicted by a later plan"] += self.peers.contradicted_releases
+        if self.peers.poisoned_plans:
+            counts["peer plan made the solve fail"] += self.peers.poisoned_plans
         return tuple(sorted(counts.items()))[:64]
 
     def fetch_latest_plans(self, timeout_s: float = 1.0) -> int:
@@ -183,6 +185,11 @@ class AgentNode:
             log.error("%s t=%.1f s: cannot plan: %s", self.cfg.vehicle_id, t0_s, exc)
             self.log.write("plan_error", t_s=t0_s, error=str(exc))
             return
+        if peers and self.agent.last_result is not None and not self.agent.last_result.success:
+            alone = self.agent.retry_alone(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), pull)
+            if alone is not None:  # the peers' plans made the solve fail: never fuse them again
+                plan = alone
+                self.peers.distrust_last_used(t0_s)
         fallback = self.agent.last_result is not None and plan is not self.agent.last_result.plan
         self.own_plans[(cycle, round_)] = plan
         # the autopilot's loiter point: over the (first) target

@@ -27,6 +27,9 @@ class PeerBook:
         self.contradicted_releases = 0  # releases the peer's own later plans proved false
         self.events: list[Event] = []
         self.late_plans = 0  # plans ignored because they were stale or already over
+        self.last_used: list[PlanMsg] = []  # the messages behind the last `plans()`
+        self.distrusted: set[tuple[str, int, int, int]] = set()  # (sender, seq, cycle, round) never fused again
+        self.poisoned_plans = 0  # peer plans that made a solve fail (and nothing else did)
 
     def add(self, msg: PlanMsg) -> bool:
         """Keep a peer's plan; False for one that is not a peer's (our own, or a stranger's)."""
@@ -90,11 +93,11 @@ class PeerBook:
         """Each live peer's plan for (cycle, round_) where it has arrived, else its newest
         plan from an earlier cycle (round_ None: only earlier cycles, a Jacobi round). A
         plan that is stale or already over is ignored: that peer contributes no coverage."""
-        plans = []
+        plans, used = [], []
         for pid in self.peers:
             if not self.active(pid):
                 continue  # departed, never came, or released: no coverage from it
-            hist = self.history.get(pid, ())
+            hist = [m for m in self.history.get(pid, ()) if _ident(m) not in self.distrusted]
             exact = [m for m in hist if round_ is not None and m.cycle == cycle and m.round == round_]
             older = [m for m in hist if m.cycle < cycle]
             msg = exact[-1] if exact else max(older, key=lambda m: (m.cycle, m.round, m.seq), default=None)
@@ -104,4 +107,18 @@ class PeerBook:
                 self.late_plans += 1
                 continue
             plans.append(msg.to_plan())
+            used.append(msg)
+        self.last_used = used[:slots]
         return plans[:slots]
+
+    def distrust_last_used(self, t0_s: float) -> None:
+        """The plans of the last `plans()` made a solve fail that succeeds without them."""
+        for m in self.last_used:
+            self.distrusted.add(_ident(m))
+            self.poisoned_plans += 1
+            log.warning("%s t=%.1f s: %s's plan of cycle %d made the solve fail: not fused again", self.vehicle_id,
+                        t0_s, m.sender, m.cycle)
+
+
+def _ident(m: PlanMsg) -> tuple[str, int, int, int]:
+    return m.sender, m.seq, m.cycle, m.round

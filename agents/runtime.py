@@ -76,6 +76,21 @@ class PlanningAgent:
                     self.vehicle_id, t0_s, res.status, self.replan_s, res.max_defect)
         return res.plan
 
+    def retry_alone(self, x0: np.ndarray, t0_s: float, tracks: Sequence[TargetTrack], wind_ne: np.ndarray,
+                    pull: Sequence[float] | None = None) -> Plan | None:
+        """After a solve with peers' plans failed: the same solve without them, cold. If it
+        succeeds, a peer's plan made the solve fail (the caller stops fusing it) and its plan
+        is flown instead of the fallback; the replan's solve time includes both solves."""
+        res = self.planner.solve(x0, t0_s, tracks, wind_ne, (), warm=None, pull=pull)
+        if self.stats.solve_times_s:
+            self.stats.solve_times_s[-1] += res.solve_time_s
+        if not res.success:
+            return None
+        self.last_result, self.last_good = res, res.plan
+        self.consecutive_failures, self.loitering = 0, False
+        return res.plan
+
+
 SAFE_LOITER_AFTER = 3  # consecutive failed solves before giving up on the optimiser
 LAST_GOOD, LOITER, ITERATE = "last good", "loiter", "iterate"
 
