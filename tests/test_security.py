@@ -41,7 +41,9 @@ def test_agent_cannot_publish_on_another_agents_plan_key(pki, router):
         time.sleep(0.5)
         u1.publish("cloverleaf/m/plan/uav1", b"own")
         u1.publish("cloverleaf/m/plan/uav2", b"forged")
-        u1.publish("cloverleaf/m/tick", b"forged tick")
+        u1.publish("cloverleaf/m/tick", b"forged tick")  # it cannot end the mission
+        u1.publish("cloverleaf/m/status/uav2", b"forged release")  # nor release another agent
+        u1.publish("cloverleaf/m/state/uav2", b"forged state")
         deadline = time.monotonic() + 3
         while not got and time.monotonic() < deadline:
             time.sleep(0.05)
