@@ -10,6 +10,7 @@ than the estimate is late: counted and not applied (the estimate has moved past 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,9 @@ import numpy as np
 from cloverleaf.kernel.plan import TargetTrack
 
 UNKNOWN_VELOCITY = -1.0  # a fix's velocity sigma when the source measures no velocity
+
+
+MAX_ABS = 1e9  # metres, m/s or seconds: beyond any mission; squared it still fits a float
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -67,6 +71,9 @@ class TargetFilter:
             self.late += 1
             return False
         pos, vel = np.asarray(fix.pos_ne_m, float), np.asarray(fix.vel_ne_m_s, float)
+        sizes = [*pos, *vel, fix.sigma_m, fix.vel_sigma_m_s, fix.t_s]
+        if not all(math.isfinite(v) and abs(v) < MAX_ABS for v in sizes):
+            return False  # numbers no fix can hold (the door refuses them first; this keeps the maths finite)
         has_vel = fix.vel_sigma_m_s >= 0.0
         if fix.sigma_m <= 0.0 and (fix.vel_sigma_m_s == 0.0 or (not has_vel and self.x is None)):
             self.x = np.concatenate([pos, vel if has_vel else np.zeros(2)])  # the truth
