@@ -31,6 +31,8 @@ class AgentConfig:
     # lockstep: a state stamped this near the tick is carried to it (telemetry is stamped when
     # sent, a few ms after the step); under half a step, so the previous step never counts
     state_tolerance_s: float = 0.05
+    # the simulator (the state source) gone, its alive/sim token lost: loiter, and exit after this
+    sim_gone_timeout_s: float = 30.0
 
     @property
     def position(self) -> int:

@@ -25,7 +25,7 @@ from cloverleaf.agents.faults import PlanFaults
 from cloverleaf.agents.link import VehicleLink
 from cloverleaf.agents.peers import PeerBook
 from cloverleaf.agents.pilot import PilotWatch
-from cloverleaf.agents.runtime import PlanningAgent
+from cloverleaf.agents.runtime import PlanningAgent, loiter_plan
 from cloverleaf.agents.targets import TargetBook
 from cloverleaf.agents.watch import TargetWatch
 from cloverleaf.coordinator import Scheme, make_scheme
@@ -44,6 +44,12 @@ log = logging.getLogger(__name__)
 class AgentNode:
     """`link` is the aircraft side (`agents.link.VehicleLink`): the mesh-fed simulator link
     or an autopilot bridge; the agent treats both alike."""
+
+    # the simulator's alive/sim token: once seen, its loss means the state source is gone
+    # (e.g. killed): the vehicle loiters, and after `cfg.sim_gone_timeout_s` the agent exits
+    sim_seen = False
+    sim_lost_at: float | None = None  # monotonic
+    sim_gone = False  # it exited because of that
 
     def __init__(self, cfg: AgentConfig, transport: Transport, link: VehicleLink,
                  assigner: TargetAssigner | None = None) -> None:
@@ -124,10 +130,39 @@ class AgentNode:
         return False
 
     def _on_membership(self, agent: str, alive: bool) -> None:
+        if agent == "sim":
+            self._on_sim(alive)
+            return
         t = self.state.t_s if self.state else 0.0
         if self.peers.membership(agent, alive, t):
             self.log.write("membership", agent=agent, alive=alive, t_s=t)
             log.info("%s: %s %s the team at t=%.1f s", self.cfg.vehicle_id, agent, "joined" if alive else "left", t)
+
+    def _on_sim(self, alive: bool) -> None:
+        if alive:
+            if self.sim_lost_at is not None:
+                log.warning("%s: the simulator is back", self.cfg.vehicle_id)
+            self.sim_seen, self.sim_lost_at = True, None
+            return
+        if not self.sim_seen or self.sim_lost_at is not None or self.finished:
+            return
+        self.sim_lost_at = time.monotonic()
+        log.warning("%s: the simulator is gone; loitering, exiting in %.0f s unless it comes back",
+                    self.cfg.vehicle_id, self.cfg.sim_gone_timeout_s)
+        self.log.write("sim_gone", t_s=self.state.t_s if self.state else 0.0)
+        if self.state is not None and self._last_plan is not None:
+            last = self._last_plan
+            plan = loiter_plan(np.nan_to_num(self.state.x), self.state.t_s, last.t_s - last.t_s[0],
+                               np.asarray(self.state.wind_ne_m_s), self.cfg.planner)
+            self.link.loiter(plan, None)
+
+    def _sim_timed_out(self) -> bool:
+        if self.sim_lost_at is None or time.monotonic() - self.sim_lost_at < self.cfg.sim_gone_timeout_s:
+            return False
+        log.error("%s: the simulator has been gone for %.0f s: exiting (status 4)", self.cfg.vehicle_id,
+                  self.cfg.sim_gone_timeout_s)
+        self.sim_gone = True
+        return True
 
     # -- output ---------------------------------------------------------------------
     def publish_status(self, state: str, note: str = "") -> None:
@@ -205,6 +240,8 @@ class AgentNode:
         last_status = time.monotonic()
         while not self.stop_event.is_set() and not self.finished:
             if max_wall_s is not None and time.monotonic() - start > max_wall_s:
+                break
+            if self._sim_timed_out():
                 break
             self.inbox.drain(0.02, self.faults.receive)
             self.faults.release_due()

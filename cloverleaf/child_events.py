@@ -11,7 +11,12 @@ the same process prints the same events as plain text lines for a person instead
 from __future__ import annotations
 
 import json
+import logging
+import os
+import sys
 from dataclasses import dataclass
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -85,10 +90,22 @@ def text(event: ChildEvent) -> str:
 
 
 class Reporter:
-    """Writes events to stdout: JSON for a launcher (`json_lines`), else text."""
+    """Writes events to stdout: JSON for a launcher (`json_lines`), else text. A reader
+    gone (the launcher killed: a broken pipe) is no error: the process goes on without
+    it, and its stdout goes to /dev/null so the interpreter's last flush cannot fail."""
 
     def __init__(self, json_lines: bool) -> None:
         self.json_lines = json_lines
+        self.broken = False
 
     def __call__(self, event: ChildEvent) -> None:
-        print(encode(event) if self.json_lines else text(event), flush=True)
+        if self.broken:
+            return
+        try:
+            print(encode(event) if self.json_lines else text(event), flush=True)
+        except (BrokenPipeError, ValueError):  # ValueError: stdout already closed
+            self.broken = True
+            log.warning("nobody reads this process's events any more (its launcher is gone?)")
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)

@@ -126,7 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_argument("--join", action="append", default=[], metavar="AGENT@S",
                         help="start the agent only at mission time S (a late joiner)")
     add_settings(faults, PlanFaultSettings, "faults__")
-    launch.add_argument("--log-dir", metavar="DIR", help="keep each process's JSONL run log here")
+    launch.add_argument("--log-dir", metavar="DIR", help="keep each process's JSONL run log here (otherwise they "
+                                                         "go with the work directory)")
+    launch.add_argument("--keep-workdir", action="store_true",
+                        help="keep the work directory (/tmp/cloverleaf-launch-*: settings files, record, logs) "
+                             "after the launch; by default it is removed when the launch ends")
     launch.add_argument("--tls", metavar="DIR", help="run the mission over mutual TLS with access control; "
                                                      "certificates are made in DIR if it has none")
     add_settings(launch, ViewSettings, "view__", title=GROUPS["view"])

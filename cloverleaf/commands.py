@@ -132,7 +132,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
                        faults=faults, plan_faults=overrides(PlanFaultSettings, args, prefix="faults__"),
-                       log_dir=args.log_dir, tls_dir=args.tls, field=args.field, target_file=args.target_file,
+                       log_dir=args.log_dir, keep_workdir=args.keep_workdir, tls_dir=args.tls, field=args.field,
+                       target_file=args.target_file,
                        view=overrides(ViewSettings, args, prefix="view__"))
     try:
         record, failures = launch(cfg)
@@ -146,7 +147,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
     _write_outputs(args, record, summary)
     for who, why in failures.items():
         print(f"cloverleaf launch: {who} {why}", file=sys.stderr)
-    return 1 if failures else 0
+    cut = record.extra.interruption(record.scenario.duration_s)
+    if cut:
+        print(f"cloverleaf launch: the mission was interrupted at {cut['at_s']:g} s of {cut['of_s']:g} s "
+              f"({cut['why']})", file=sys.stderr)
+    return 1 if failures or cut else 0
 
 
 def cmd_prepare(args: argparse.Namespace) -> int:

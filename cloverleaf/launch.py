@@ -10,11 +10,12 @@ record exactly as `cloverleaf run` does.
 from __future__ import annotations
 
 import logging
+import shutil
 from pathlib import Path
 from typing import Any
 
 from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
-from cloverleaf.mission_plan import Fault, LaunchConfig, free_port, mission_name, plan_mission
+from cloverleaf.mission_plan import Fault, LaunchConfig, MissionPlan, free_port, mission_name, plan_mission
 from cloverleaf.process_entry import scenario_of
 from cloverleaf.supervisor import LaunchError, Supervisor
 
@@ -27,7 +28,6 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     """Run the mission; returns (RunRecord, failures) where failures names any child that
     exited badly. Raises LaunchError if no record could be produced."""
     from cloverleaf.coordinator import make_scheme
-    from cloverleaf.sim.reporting.record import load_record
 
     scenario = scenario_of(cfg.scenario, cfg.scheme)  # a bad file stops us before any process starts
     scheme = scenario.planner.scheme
@@ -48,6 +48,18 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
     if not NAME_RE.match(mission):
         raise ScenarioError(f"{cfg.scenario}: name {scenario.name!r} cannot name a mission: must be {NAME_RULE}")
     plan = plan_mission(cfg, scenario, mission, record_path)
+    try:
+        return _carry_out(plan, scenario, cfg.keep_workdir)
+    finally:
+        if cfg.keep_workdir:
+            log.warning("work directory kept: %s", plan.workdir)
+        else:
+            shutil.rmtree(plan.workdir, ignore_errors=True)
+
+
+def _carry_out(plan: MissionPlan, scenario: Any, keep: bool) -> tuple[Any, dict[str, Any]]:
+    from cloverleaf.sim.reporting.record import load_record
+
     supervisor = Supervisor(plan)
     failures = supervisor.run()
     if supervisor.interrupted.is_set() and not plan.record_file.exists():
@@ -58,5 +70,5 @@ def launch(cfg: LaunchConfig, record_path: str | None = None) -> tuple[Any, dict
         raise LaunchError(f"no run record: {failures or 'simulator wrote nothing'}")
     record = load_record(plan.record_file, scenario)
     record.extra.faults = supervisor.applied
-    record.extra.logs = str(plan.logs)
+    record.extra.logs = str(plan.logs) if plan.logs != plan.workdir or keep else None
     return record, failures

@@ -61,6 +61,7 @@ class LaunchConfig:
     faults: tuple[Fault, ...] = ()
     plan_faults: PlanFaultSettings = field(default_factory=PlanFaultSettings)  # every agent's, on received plans
     log_dir: str | None = None
+    keep_workdir: bool = False  # else the work directory goes when the launch ends (the logs too, without log_dir)
     tls_dir: str | None = None
     view: ViewSettings = field(default_factory=ViewSettings)  # a `cloverleaf view` process (Foxglove, MCAP)
     target_file: str | None = None  # fixes from `cloverleaf target --file` instead of the simulator

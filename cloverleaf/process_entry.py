@@ -128,7 +128,8 @@ def run_agent(s: AgentSettings) -> int:
                       planner=scenario.planner_config(s.vehicle_id), replan_s=ps.replan_s, scheme=ps.scheme,
                       consensus_rounds=ps.consensus_rounds, clock=s.clock, peer_wait_s=s.peer_wait_s,
                       stale_after_s=s.stale_after_s, faults=s.faults, event_log=s.event_log,
-                      targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter)
+                      targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter,
+                      sim_gone_timeout_s=s.sim_gone_s)
     return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))
 
 

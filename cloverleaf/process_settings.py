@@ -159,6 +159,9 @@ class AgentSettings:
                                  help="lockstep: longest wall wait for a peer's plan in one round")
     stale_after_s: float = setting(10.0, flag="--stale-after", metavar="S",
                                    help="ignore a peer plan that started more than S mission seconds ago")
+    sim_gone_s: float = setting(30.0, flag="--sim-gone", metavar="S",
+                                help="the simulator seen and then gone (its alive/sim token lost): loiter, and "
+                                     "exit with status 4 if it is not back within S seconds")
     faults: PlanFaultSettings = field(default_factory=PlanFaultSettings)
     event_log: str | None = setting(None, metavar="FILE", help="append one JSON record per event")
     mavlink: str | None = setting(None, metavar="CONNECTION",

@@ -38,6 +38,26 @@ from cloverleaf.target_source import SourceConfig, TargetSource
 log = logging.getLogger(__name__)
 
 PARENT_ENV = "CLOVERLEAF_PARENT_PID"
+DEATHSIG_ENV = "CLOVERLEAF_PARENT_DEATHSIG"  # SIGKILL or SIGTERM: what this process gets when its launcher dies
+
+
+def die_with_parent() -> None:
+    """Have Linux send this process the signal `DEATHSIG_ENV` names when its launcher dies,
+    even by SIGKILL (prctl PR_SET_PDEATHSIG). Set here, in the child, rather than in a
+    `preexec_fn` (unsafe in a launcher with threads); a launcher already gone is caught
+    by the check that follows. Elsewhere than Linux the parent watch of `on_shutdown` remains."""
+    name, parent = os.environ.get(DEATHSIG_ENV), os.environ.get(PARENT_ENV)
+    if not name or not parent or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    sig = signal.Signals[name]
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(sig), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(parent):
+        os.kill(os.getpid(), sig)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -64,11 +84,20 @@ class MeshOptions:
                              tls_name=self.tls_name, acl=acl, mode_given=self.mode_given)
 
 
-def on_shutdown(stop: Callable[[], None]) -> None:
-    """Call `stop` on SIGTERM or SIGINT, and if the launching parent process goes away."""
+def launcher_gone() -> bool:
+    """Started by a launcher (`PARENT_ENV`) that is no longer this process's parent."""
+    parent = os.environ.get(PARENT_ENV)
+    return bool(parent) and os.getppid() != int(parent or 0)
+
+
+def on_shutdown(stop: Callable[[], None], why: Callable[[str], None] | None = None) -> None:
+    """Call `stop` on SIGTERM or SIGINT, and if the launching parent process goes away;
+    `why`, if given, hears the reason first ("received SIGTERM", "launcher gone")."""
 
     def handler(signum: int, _frame: object) -> None:
         log.info("received %s, shutting down", signal.Signals(signum).name)
+        if why is not None:
+            why("launcher gone" if launcher_gone() else f"received {signal.Signals(signum).name}")
         stop()
 
     signal.signal(signal.SIGTERM, handler)
@@ -80,6 +109,8 @@ def on_shutdown(stop: Callable[[], None]) -> None:
                 time.sleep(0.5)
                 if os.getppid() != int(parent):
                     log.warning("launcher (pid %s) is gone, shutting down", parent)
+                    if why is not None:
+                        why("launcher gone")
                     stop()
                     return
 
@@ -90,6 +121,7 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
               progress: bool, mission_start_unix_s: float | None = None, viewer: ViewerSettings | None = None) -> int:
     """The simulator on the mesh; `report` tells the launcher (or the person) how to reach
     it, when it is ready and, with `progress`, how far the mission is."""
+    die_with_parent()
     transport = ZenohTransport(mesh.settings())
     view = None
     try:
@@ -102,7 +134,8 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
             config = Path(tempfile.mkdtemp(prefix="cloverleaf-view-")) / "viewer.json"
             view = start_view([sys.executable, "-m", "cloverleaf.cli", "--log-level", "warning"], viewer, config,
                               dict(os.environ), 120.0)
-        on_shutdown(node.stop)
+        on_shutdown(node.stop, node.stop)
+        transport.declare_token(node.keys.alive("sim"))  # agents watch it: their state source is here
         for ep in mesh.listen:
             report(Announce(f"listening {ep}"))
         if mission_start_unix_s is not None:
@@ -131,6 +164,7 @@ def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
                 link_ctx: Callable[[Transport], LinkContext], assigner: TargetAssigner | None = None) -> int:
     """One agent on the mesh, flying its vehicle through the link `link_name`
     (`agents.links`); `link_ctx(transport)` says where the vehicle is."""
+    die_with_parent()
     transport = ZenohTransport(mesh.settings())
     link: VehicleLink | None = None
     try:
@@ -140,6 +174,8 @@ def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
         log.info("%s: agent up (mission %s, %s, %s, link %s)", agent_cfg.vehicle_id, agent_cfg.mission,
                  agent_cfg.scheme, agent_cfg.clock, link_name)
         node.run()
+        if node.sim_gone:
+            return 4  # the simulator went away and did not come back: documented in --sim-gone
         st = node.agent.stats
         log.info("%s: done after %d replans (%d failed, %d fallbacks), %d messages dropped",
                  agent_cfg.vehicle_id, st.replans, st.failed_solves, st.fallbacks, node.dropped)
@@ -153,6 +189,7 @@ def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
 def serve_target(cfg: SourceConfig, mesh: MeshOptions) -> int:
     """A target source on the mesh until SIGTERM/SIGINT (or, replaying a file against the
     simulator's ticks, the mission's final tick)."""
+    die_with_parent()
     transport = ZenohTransport(mesh.settings())
     try:
         source = TargetSource(cfg, transport)
@@ -168,6 +205,7 @@ def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions, report: R
     """The read-only viewer on the mesh until the mission's final tick or SIGTERM/SIGINT."""
     from cloverleaf.live_view import LiveView
 
+    die_with_parent()
     transport = ZenohTransport(mesh.settings())
     view = None
     try:

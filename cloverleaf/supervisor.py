@@ -27,10 +27,19 @@ from cloverleaf.kernel.eventlog import last_record
 from cloverleaf.kernel.settings import save
 from cloverleaf.mission_plan import Child, Fault, MissionPlan
 from cloverleaf.process_settings import ViewerSettings
-from cloverleaf.processes import PARENT_ENV
+from cloverleaf.processes import DEATHSIG_ENV, PARENT_ENV
 from cloverleaf.view_launch import start_view
 
 log = logging.getLogger(__name__)
+
+
+def busy_grace(grace_s: float) -> float:
+    """The stop's grace period, longer on a busy machine (up to 4x: load per core)."""
+    try:
+        load = os.getloadavg()[0] / (os.cpu_count() or 1)
+    except OSError:
+        load = 1.0
+    return grace_s * min(max(load, 1.0), 4.0)
 
 
 class LaunchError(RuntimeError):
@@ -48,6 +57,7 @@ class Supervisor:
         self.failures: dict[str, Any] = {}
         self.applied: list[dict[str, Any]] = []  # the faults as they happened, for the run record
         self.interrupted = threading.Event()
+        self.killed: set[int] = set()  # pids stop_all had to SIGKILL after the grace period
         self._bar: Any = None
 
     def run(self) -> dict[str, Any]:
@@ -75,7 +85,10 @@ class Supervisor:
     def spawn(self, child: Child, stdout: int | None = None) -> subprocess.Popen[Any]:
         if child.settings is not None and child.config is not None:
             save(child.settings, child.config)
-        p = subprocess.Popen([*self.base, *child.argv], stdout=stdout, text=True, env=self.env)
+        # if the launcher dies (even by SIGKILL) an agent dies with it (a frozen one too: it
+        # could hear nothing else), the simulator hears SIGTERM and writes its record
+        env = {**self.env, DEATHSIG_ENV: "SIGTERM" if child is self.plan.sim else "SIGKILL"}
+        p = subprocess.Popen([*self.base, *child.argv], stdout=stdout, text=True, env=env)
         self.procs.append(p)
         self.names[p.pid] = child.name
         return p
@@ -178,12 +191,14 @@ class Supervisor:
             if p.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     p.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + self.plan.grace_s
+        grace = busy_grace(self.plan.grace_s)
+        deadline = time.monotonic() + grace
         for p in self.procs:
             try:
                 p.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                log.warning("pid %d did not stop within %.0f s: killing it", p.pid, self.plan.grace_s)
+                log.warning("%s (pid %d) did not stop within %.0f s: killing it", self.names[p.pid], p.pid, grace)
+                self.killed.add(p.pid)
                 p.kill()
                 p.wait()
 
@@ -193,8 +208,12 @@ class Supervisor:
             name = self.names[p.pid]
             if p.returncode in (0, -signal.SIGTERM, 130, None) or name in injected:
                 continue
+            last = last_record(self.plan.logs / f"{name}.jsonl")
+            if p.pid in self.killed and last and last.get("event") == "final":
+                log.info("%s had finished (its final event logged) but was slow to exit: killed, not a failure",
+                         name)
+                continue
             how = (f"killed by signal {signal.Signals(-p.returncode).name}" if p.returncode < 0
                    else f"exited with code {p.returncode}")
-            last = last_record(self.plan.logs / f"{name}.jsonl")
             self.failures[name] = how + (f"; its last logged event: {last.get('event')} at wall {last.get('wall_s')}"
                                          if last else "")

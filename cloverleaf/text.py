@@ -5,6 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 
+def simulated(summary: dict[str, Any]) -> str:
+    """"100 s simulated", or where an interrupted record stops: "interrupted at 19.2 s of 100 s (why)"."""
+    cut = summary.get("interrupted")
+    if cut:
+        return f"interrupted at {cut['at_s']:g} s of {cut['of_s']:g} s ({cut['why']}), simulated"
+    return f"{summary['duration_s']:g} s simulated"
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """A human-readable table of the docs/design.md §7 figures."""
 
@@ -13,8 +21,8 @@ def format_summary(summary: dict[str, Any]) -> str:
 
     sm = summary["solve_ms"]
     lines = [
-        f"scenario {summary['scenario']}  scheme {summary['scheme']}  {summary['duration_s']:g} s simulated"
-        f" in {summary['wall_s']:.1f} s wall",
+        f"scenario {summary['scenario']}  scheme {summary['scheme']}  {simulated(summary)} in {summary['wall_s']:.1f} s"
+        " wall",
         f"  coverage {f(summary['coverage'])}   overlap {f(summary['overlap'])}   first sight "
         f"{f(summary['first_sight_s'], '.1f')} s   max range {f(summary['max_range_m'], '.0f')} m",
         f"  replans {summary['replans']}   failed solves {summary['failed_solves']}   fallbacks "

@@ -98,8 +98,8 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     plan), and only the simulator may put states, target fixes and ticks — besides a target
     source `source-<id>` on its target's fixes and a detector `detector-<id>` on its
     detections; a `viewer` may only read. A liveliness token says "I am here": each agent
-    may declare only its own (`alive/<id>`), nobody else any, so no certificate can keep a
-    dead agent in the team."""
+    may declare only its own (`alive/<id>`), the simulator only `alive/sim`, nobody else
+    any, so no certificate can keep a dead agent in the team."""
     reading = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
     rules = [
         {"id": "read", "permission": "allow", "flows": ["ingress", "egress"], "messages": reading,
@@ -111,9 +111,12 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
          "key_exprs": ["@/**"]},
         {"id": "sim-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
          "key_exprs": ["cloverleaf/*/state/*", "cloverleaf/*/target/*", "cloverleaf/*/tick"]},
+        {"id": "sim-alive", "permission": "allow", "flows": ["ingress"], "messages": ["liveliness_token"],
+         "key_exprs": ["cloverleaf/*/alive/sim"]},
     ]
     subjects = [{"id": sim, "cert_common_names": [sim]}]
-    policies = [{"id": "sim", "rules": ["read", "deliver", "answer-admin", "sim-writes"], "subjects": [sim]}]
+    policies = [{"id": "sim", "rules": ["read", "deliver", "answer-admin", "sim-writes", "sim-alive"],
+                 "subjects": [sim]}]
     for a in agents:
         if a == "viewer":  # `cloverleaf view`: subscribe-only, it may put nothing anywhere
             subjects.append({"id": a, "cert_common_names": [a]})

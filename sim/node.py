@@ -69,6 +69,8 @@ class SimCounters:
 
 
 class SimNode:
+    stop_reason = ""  # why `stop()` was called, for the record
+
     def __init__(self, scenario: Scenario, cfg: SimConfig, transport: Transport) -> None:
         self.scenario, self.cfg, self.transport = scenario, cfg, transport
         self.keys = Keys(cfg.mission)
@@ -235,7 +237,14 @@ class SimNode:
         x.sim_dropped_messages, x.missing_plans = self.inbox.dropped, self.counters.missing_plans
         x.plan_latency_ms = latency_ms(self.counters.plan_latency_s)
         x.agent_dropped_messages = self.agents.dropped_messages()
+        if self.world.t_s < self.scenario.duration_s - 0.5 * self.scenario.step_s:  # stopped before its duration
+            x.completed, x.ended_at_s = False, round(self.world.t_s, 3)
+            x.stop_reason = self.stop_reason or "stopped early"
+            log.warning("the mission stopped at %.1f s of %g s (%s)", self.world.t_s, self.scenario.duration_s,
+                        x.stop_reason)
         return record
 
-    def stop(self) -> None:
+    def stop(self, reason: str = "") -> None:
+        if reason and not self.stop_event.is_set():
+            self.stop_reason = reason
         self.stop_event.set()

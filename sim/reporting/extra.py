@@ -35,6 +35,11 @@ class RunExtra:
     missing_plans: int | None = None
     plan_latency_ms: dict[str, float | int | None] | None = None
     agent_dropped_messages: dict[str, int | None] | None = None
+    # ... where the mission stopped, when it stopped before its duration (unset: it completed,
+    # as in every record older than these fields)
+    completed: bool | None = None
+    ended_at_s: float | None = None  # mission time reached
+    stop_reason: str | None = None  # e.g. "received SIGTERM", "launcher gone"
     # the launcher's
     faults: list[dict[str, Any]] | None = None
     logs: str | None = None
@@ -51,6 +56,12 @@ class RunExtra:
         if extra.agent_states is not None:
             extra.agent_states = [(float(t), str(a), str(s)) for t, a, s in extra.agent_states]
         return extra
+
+    def interruption(self, duration_s: float) -> dict[str, Any] | None:
+        """{at_s, of_s, why} when the mission stopped before its duration, else None."""
+        if self.completed is not False:
+            return None
+        return {"at_s": self.ended_at_s, "of_s": duration_s, "why": self.stop_reason or "stopped early"}
 
     def mesh_figures(self) -> dict[str, Any]:
         """A launch summary's "mesh" block: every figure but those summarised elsewhere (the

@@ -77,6 +77,14 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
     return "—" if v is None else format(v, spec)
 
 
+def _simulated(summary: dict[str, Any]) -> str:
+    cut = summary.get("interrupted")
+    if cut:
+        return (f"**interrupted at {cut['at_s']:g} s of {cut['of_s']:g} s ({cut['why']})**: the run was cut, "
+                f"{cut['at_s']:g} s simulated")
+    return f"{summary['duration_s']:g} s simulated"
+
+
 def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | None = None) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -90,7 +98,7 @@ def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | 
     lines = [
         f"# cloverleaf run: {summary['scenario']} ({summary['scheme']})",
         "",
-        f"{len(rec.tracks)} UAV(s), {summary['duration_s']:g} s simulated in {summary['wall_s']:.1f} s of wall time.",
+        f"{len(rec.tracks)} UAV(s), {_simulated(summary)} in {summary['wall_s']:.1f} s of wall time.",
         "",
         "| figure | value |",
         "|---|---|",

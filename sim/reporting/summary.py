@@ -114,6 +114,9 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
         # against the true one (full attitude, true height), over every vehicle's samples
         "footprint_err_m": _median_p95([e for errs in footprint.values() for e in errs]),
     }
+    cut = rec.extra.interruption(rec.scenario.duration_s)
+    if cut:  # the record ends before the mission's duration: say so wherever its duration is said
+        out["interrupted"] = cut
     if window is not None:
         out["window"] = _window(rec, all_views, window)
     return out
