@@ -97,6 +97,11 @@ def on_shutdown(stop: Callable[[], None], why: Callable[[str], None] | None = No
     def handler(signum: int, _frame: object) -> None:
         log.info("received %s, shutting down", signal.Signals(signum).name)
         if why is not None:
+            # the launcher's death signal comes as its first thread exits, while the parent
+            # may still look alive: a moment to tell its death from its SIGTERM
+            deadline = time.monotonic() + (0.5 if os.environ.get(DEATHSIG_ENV) == "SIGTERM" else 0.0)
+            while not launcher_gone() and time.monotonic() < deadline:
+                time.sleep(0.02)
             why("launcher gone" if launcher_gone() else f"received {signal.Signals(signum).name}")
         stop()
 
