@@ -131,3 +131,24 @@ def test_only_an_agent_holds_its_own_liveliness(pki, router):
     finally:
         for c in (sim, viewer, u1):
             c.close()
+
+
+def test_only_the_simulator_holds_alive_sim(pki, router):
+    """The agents' sign that their state source is there: no agent can fake it."""
+    good, _ = pki
+    sim, u1, u2 = client(router, good, "sim"), client(router, good, "uav1"), client(router, good, "uav2")
+    try:
+        seen = []
+        u2.watch_liveliness("cloverleaf/m/alive/*", lambda k, alive: seen.append((k, alive)))
+        time.sleep(0.5)
+        u1.declare_token("cloverleaf/m/alive/sim")
+        time.sleep(1.0)
+        assert seen == []
+        sim.declare_token("cloverleaf/m/alive/sim")
+        deadline = time.monotonic() + 3
+        while not seen and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert seen == [("cloverleaf/m/alive/sim", True)]
+    finally:
+        for c in (sim, u1, u2):
+            c.close()
