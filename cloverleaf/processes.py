@@ -3,6 +3,10 @@
 Each opens one Zenoh session, serves until done or until SIGTERM/SIGINT, and always
 closes the session (an unclosed session hangs interpreter exit). Processes are started
 with subprocess by the launcher, never forked after a session is open.
+
+Exit status: 0 done; 130 the simulator stopped before the mission's end (its record says
+where); 3 the simulator's agents were not ready; 4 an agent whose simulator went away
+(its alive/sim token) and did not come back within --sim-gone seconds.
 """
 
 from __future__ import annotations

@@ -7,7 +7,9 @@ which the fault schedule is applied (kill, freeze, a late join). A watchdog stop
 mission that overruns its wall-time limit. In every case — success, a failed child,
 Ctrl-C or SIGTERM — every child is stopped (SIGTERM, then SIGKILL after a grace period),
 and any child that exited badly (and was not a fault's victim) is named with its last
-logged event.
+logged event; one that had logged its final event and was only slow to exit is not. If
+the launcher itself is killed, Linux tells its children (`processes.die_with_parent`):
+the agents die with it, the simulator ends the mission early and writes its record.
 """
 
 from __future__ import annotations
