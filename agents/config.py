@@ -34,6 +34,8 @@ class AgentConfig:
     state_tolerance_s: float = 0.05
     # what a message of this mission can plausibly say (protocol.door); None: no door
     bounds: Bounds | None = None
+    # the simulator (the state source) gone, its alive/sim token lost: loiter, and exit after this
+    sim_gone_timeout_s: float = 30.0
 
     @property
     def position(self) -> int:

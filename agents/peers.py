@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import deque
+from collections import Counter, deque
 
 from cloverleaf.kernel.plan import Plan
+from cloverleaf.protocol.inbox import Inbox
 from cloverleaf.protocol.messages import PlanMsg
 
 log = logging.getLogger(__name__)
@@ -110,6 +111,18 @@ class PeerBook:
             used.append(msg)
         self.last_used = used[:slots]
         return plans[:slots]
+
+    def refusals(self, *inboxes: object) -> tuple[tuple[str, int], ...]:
+        """Every drop by reason: the inboxes' (any that are `Inbox`es) and this book's own."""
+        counts: Counter[str] = Counter()
+        for inbox in inboxes:
+            if isinstance(inbox, Inbox):
+                counts.update(inbox.refused)
+        if self.contradicted_releases:
+            counts["release contradicted by a later plan"] += self.contradicted_releases
+        if self.poisoned_plans:
+            counts["peer plan made the solve fail"] += self.poisoned_plans
+        return tuple(sorted(counts.items()))[:64]
 
     def distrust_last_used(self, t0_s: float) -> None:
         """The plans of the last `plans()` made a solve fail that succeeds without them."""

@@ -130,7 +130,8 @@ def run_agent(s: AgentSettings) -> int:
                       consensus_rounds=ps.consensus_rounds, clock=s.clock, peer_wait_s=s.peer_wait_s,
                       stale_after_s=s.stale_after_s, faults=s.faults, event_log=s.event_log,
                       targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter,
-                      bounds=Bounds.for_scenario(scenario))
+                      bounds=Bounds.for_scenario(scenario),
+                      sim_gone_timeout_s=s.sim_gone_s)
     return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))
 
 

@@ -70,6 +70,8 @@ class SimCounters:
 
 
 class SimNode:
+    stop_reason = ""  # why `stop()` was called, for the record
+
     def __init__(self, scenario: Scenario, cfg: SimConfig, transport: Transport) -> None:
         self.scenario, self.cfg, self.transport = scenario, cfg, transport
         self.keys = Keys(cfg.mission)
@@ -243,7 +245,14 @@ class SimNode:
             refused["release contradicted by a later plan"] = self.agents.contradicted_releases
         x.sim_refused = dict(sorted(refused.items()))
         x.agent_refused = {v: dict(st.refused) for v, st in self.agents.status.items()}
+        if self.world.t_s < self.scenario.duration_s - 0.5 * self.scenario.step_s:  # stopped before its duration
+            x.completed, x.ended_at_s = False, round(self.world.t_s, 3)
+            x.stop_reason = self.stop_reason or "stopped early"
+            log.warning("the mission stopped at %.1f s of %g s (%s)", self.world.t_s, self.scenario.duration_s,
+                        x.stop_reason)
         return record
 
-    def stop(self) -> None:
+    def stop(self, reason: str = "") -> None:
+        if reason and not self.stop_event.is_set():
+            self.stop_reason = reason
         self.stop_event.set()
