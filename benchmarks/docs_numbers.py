@@ -216,10 +216,33 @@ def case3_study(d: dict[str, Any]) -> list[str]:
                     "its cost", "converged"], rows)]
 
 
+def flood(d: dict[str, Any]) -> list[str]:
+    rows = [[r["run"], f"{r['mission_wall_s']:.2f}", f3(r["coverage"]), f3(r["overlap"]), f"{r['flood_rate_hz']:.0f}",
+             " / ".join(str(sum((r["refused"] or {}).get(w, {}).values())) for w in ("sim", "uav1", "uav2")),
+             " / ".join(str(r["logs_bytes"][w]) for w in ("uav1", "uav2"))] for r in d["rows"]]
+    return ["## A flood of plans", "", f"`python benchmarks/flood.py --rate {d['rate']:g} --seconds {d['seconds']:g} "
+            "--json F`: case 4, lockstep, the simulator and two agents on a real mesh; a forger outside the team "
+            "publishes copies of a plausible plan (the rate column is what it reached).", "",
+            *table(["run", "mission wall s", "coverage", "overlap", "flood /s", "dropped sim / uav1 / uav2",
+                    "log bytes uav1 / uav2"], rows)]
+
+
+def cold_start(d: dict[str, Any]) -> list[str]:
+    firsts = ", ".join(f"{v} {s:.1f}" for v, s in d["first_plan_s"].items())
+    swaps = ", ".join(f"{s['after_s']} s ({s['sx_solves']} SX solves)" for s in d["swaps"]) or "none in the run"
+    return ["## From an empty compile cache", "", f"`python benchmarks/cold_start.py --busy {d['busy_loops']} "
+            f"--json F`: `cloverleaf launch scenarios/{d['scenario']}.toml` with an empty cache and "
+            f"{d['busy_loops']} busy loops, then again warm.", "",
+            *table(["first plan after launch start, s", "compiled library swapped in", "cold coverage / overlap",
+                    "warm coverage / overlap"],
+                   [[firsts, swaps, f"{f3(d['cold']['coverage'])} / {f3(d['cold']['overlap'])}",
+                     f"{f3(d['warm']['coverage'])} / {f3(d['warm']['overlap'])}"]])]
+
+
 SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("solve.json", solve), ("compile_flags.json", compile_flags), ("mesh.json", mesh), ("scale.json", scale),
     ("families.json", families), ("handover.json", handover), ("fidelity.json", fidelity),
-    ("field.json", field), ("case3_study.json", case3_study),
+    ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood), ("cold_start.json", cold_start),
 ]
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [
     (lambda n: n in {f"{c}.json" for c in FLOORS}, paper_cases), (lambda n: n.startswith("overlap_"), overlap),
