@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+THREADS = 2  # one publishing thread does not reach 10^4 a second in Python
 sys.path.insert(0, str(ROOT / "tests"))  # the forger and the hand-started mission of tests/_attack.py
 
 from _attack import fly  # noqa: E402
@@ -36,15 +37,27 @@ def main() -> int:
     sent = {"n": 0, "s": 0.0}
 
     def flood(f):
+        import threading
+
         payload = encode(f.plan_like("uav1", sender="uav9"))
         key, start = f.keys.plan("uav9"), time.monotonic()
-        batch = max(1, int(args.rate / 100))
-        while time.monotonic() - start < args.seconds:
-            t0 = time.monotonic()
-            for _ in range(batch):
-                f.mesh.publish(key, payload)
-            sent["n"] += batch
-            time.sleep(max(0.0, 0.01 - (time.monotonic() - t0)))
+        batch = max(1, int(args.rate / 100 / THREADS))
+
+        def one() -> None:  # each thread: its share, 100 batches a second
+            while time.monotonic() - start < args.seconds:
+                t0 = time.monotonic()
+                for _ in range(batch):
+                    f.mesh.publish(key, payload)
+                with lock:
+                    sent["n"] += batch
+                time.sleep(max(0.0, 0.01 - (time.monotonic() - t0)))
+
+        lock = threading.Lock()
+        threads = [threading.Thread(target=one) for _ in range(THREADS)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
         sent["s"] = time.monotonic() - start
 
     rows = []
