@@ -125,8 +125,11 @@ def library_for(solver: ca.Function, what: str = "", background: bool = True) ->
     return job
 
 
+COMPILER_NICE = 10  # low enough to yield to every planner; 19 would starve it for an hour on a busy machine
+
+
 def _lowest_priority() -> None:
-    os.nice(19)  # in the compiler process: it yields to the planners and everything else
+    os.nice(COMPILER_NICE)  # in the compiler process: the planners and the simulator come first
 
 
 def compile_library(source: Path, lib: Path, what: str) -> bool:

@@ -26,11 +26,12 @@ ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "cloverleaf.cli"]
 
 
-def launch(scenario: Path, cache: Path, logs: Path) -> tuple[dict, float, str]:
+def launch(scenario: Path, cache: Path, logs: Path, clock: str = "lockstep") -> tuple[dict, float, str]:
     env = {**os.environ, "CLOVERLEAF_CACHE": str(cache)}
     summary = logs / "summary.json"
     t0 = time.time()
-    out = subprocess.run([*CLI, "launch", str(scenario), "--quiet", "--json", str(summary), "--log-dir", str(logs)],
+    out = subprocess.run([*CLI, "launch", str(scenario), "--quiet", "--json", str(summary), "--log-dir", str(logs),
+                          "--clock", clock],
                          env=env, capture_output=True, text=True, timeout=3600)
     if out.returncode != 0:
         raise SystemExit(f"launch failed: {out.stderr[-2000:]}")
@@ -52,6 +53,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "three_uav_two_targets.toml"))
     ap.add_argument("--busy", type=int, default=2, help="busy loops during the cold run")
+    ap.add_argument("--clock", default="lockstep", choices=["lockstep", "realtime"],
+                    help="realtime: the mission lasts its duration, so a library that compiles meanwhile is swapped in")
     ap.add_argument("--json", metavar="F")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -60,7 +63,7 @@ def main() -> int:
             d.mkdir()
         loops = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.busy)]
         try:
-            cold, t0, err = launch(Path(args.scenario), cache, cold_logs)
+            cold, t0, err = launch(Path(args.scenario), cache, cold_logs, args.clock)
             firsts = first_plans(cold_logs, t0)
         finally:
             for p in loops:
@@ -70,8 +73,8 @@ def main() -> int:
         deadline = time.monotonic() + 900  # let the detached compilers finish before the warm run
         while time.monotonic() < deadline and (list(cache.glob("*.c")) or not list(cache.glob("*.so"))):
             time.sleep(2)
-        warm, _, _ = launch(Path(args.scenario), cache, warm_logs)
-    row = {"scenario": Path(args.scenario).stem, "busy_loops": args.busy, "first_plan_s": firsts,
+        warm, _, _ = launch(Path(args.scenario), cache, warm_logs, args.clock)
+    row = {"scenario": Path(args.scenario).stem, "busy_loops": args.busy, "clock": args.clock, "first_plan_s": firsts,
            "swaps": [{"library": s[0], "after_s": int(s[1]), "sx_solves": int(s[2])} for s in swaps],
            "cold": {"coverage": cold["coverage"], "overlap": cold["overlap"], "wall_s": cold["wall_s"]},
            "warm": {"coverage": warm["coverage"], "overlap": warm["overlap"], "wall_s": warm["wall_s"]}}

@@ -231,7 +231,8 @@ def cold_start(d: dict[str, Any]) -> list[str]:
     firsts = ", ".join(f"{v} {s:.1f}" for v, s in d["first_plan_s"].items())
     swaps = ", ".join(f"{s['after_s']} s ({s['sx_solves']} SX solves)" for s in d["swaps"]) or "none in the run"
     return ["## From an empty compile cache", "", f"`python benchmarks/cold_start.py --busy {d['busy_loops']} "
-            f"--json F`: `cloverleaf launch scenarios/{d['scenario']}.toml` with an empty cache and "
+            f"--clock {d.get('clock', 'lockstep')} --json F`: `cloverleaf launch scenarios/{d['scenario']}.toml` "
+            "with an empty cache and "
             f"{d['busy_loops']} busy loops, then again warm.", "",
             *table(["first plan after launch start, s", "compiled library swapped in", "cold coverage / overlap",
                     "warm coverage / overlap"],
