@@ -6,7 +6,9 @@ package does not import them all (`cloverleaf --help` stays light)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from cloverleaf.kernel.lazy import exports
 
 if TYPE_CHECKING:
     from cloverleaf.agents.central import CentralPlanner, JointResult
@@ -51,12 +53,4 @@ _WHERE = {
     "open_link": "cloverleaf.agents.links",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        import importlib
-
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = exports(__name__, _WHERE)

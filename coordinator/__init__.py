@@ -5,7 +5,9 @@ package does not import them all (`cloverleaf --help` stays light)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from cloverleaf.kernel.lazy import exports
 
 if TYPE_CHECKING:
     from cloverleaf.coordinator.registry import make_scheme, scheme_names
@@ -20,12 +22,4 @@ _WHERE = {
     "scheme_names": "cloverleaf.coordinator.registry",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        import importlib
-
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = exports(__name__, _WHERE)

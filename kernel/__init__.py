@@ -1,5 +1,5 @@
 """The shared kernel: model functions, the plan and state types, collocation formulas,
-configuration and scenario types, MAVLink units, the event log. No other layer's code,
+configuration and scenario types, settings, file limits, the event log. No other layer's code,
 no network; everything above builds on it.
 
 Each name is imported on first use (`__getattr__`), so importing one module of the
@@ -7,7 +7,9 @@ package does not import them all (`cloverleaf --help` stays light)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from cloverleaf.kernel.lazy import exports
 
 if TYPE_CHECKING:
     from cloverleaf.kernel.config import PlannerConfig, Weights
@@ -52,12 +54,4 @@ _WHERE = {
     "parse_scenario": "cloverleaf.kernel.scenario",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        import importlib
-
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = exports(__name__, _WHERE)

@@ -6,7 +6,9 @@ package does not import them all (`cloverleaf --help` stays light)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from cloverleaf.kernel.lazy import exports
 
 if TYPE_CHECKING:
     from cloverleaf.protocol.codec import VERSION, ProtocolError, decode, encode
@@ -58,12 +60,4 @@ _WHERE = {
     "encode": "cloverleaf.protocol.codec",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        import importlib
-
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = exports(__name__, _WHERE)

@@ -7,7 +7,9 @@ package does not import them all (`cloverleaf --help` stays light)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from cloverleaf.kernel.lazy import exports
 
 if TYPE_CHECKING:
     from cloverleaf.sim.clock import Lockstep, Realtime, make_clock
@@ -68,12 +70,4 @@ _WHERE = {
     "write_report": "cloverleaf.sim.reporting.report",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        import importlib
-
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = exports(__name__, _WHERE)

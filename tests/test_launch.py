@@ -8,9 +8,9 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
+from _procs import Marked
 
 from cloverleaf.launch import free_port
 
@@ -21,30 +21,12 @@ CLI = [sys.executable, "-m", "cloverleaf.cli"]
 
 # Every process this test file starts (and theirs, orphans included) inherits this marker;
 # other cloverleaf processes on the machine do not count.
-MARKER = f"CLOVERLEAF_TEST_RUN={os.getpid()}-{time.time_ns()}"
-os.environ[MARKER.split("=")[0]] = MARKER.split("=")[1]
-
-
-def our_processes():
-    """Processes started by this test module: those whose environment carries MARKER."""
-    found = []
-    for proc in Path("/proc").iterdir():
-        if not proc.name.isdigit() or int(proc.name) == os.getpid():
-            continue
-        try:
-            env = (proc / "environ").read_bytes().split(b"\0")
-        except OSError:  # gone meanwhile, or not ours to read
-            continue
-        if MARKER.encode() in env:
-            found.append(int(proc.name))
-    return found
+MARK = Marked("CLOVERLEAF_TEST_RUN")
+our_processes = MARK.processes
 
 
 def wait_gone(timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while our_processes() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    return our_processes()
+    return MARK.wait_gone(timeout)
 
 
 def run_launch(scenario, tmp_path, *extra, timeout=240):

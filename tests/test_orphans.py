@@ -13,28 +13,15 @@ import time
 from pathlib import Path
 
 import pytest
+from _procs import Marked
 
 from cloverleaf.launch import free_port
 
 CLI = [sys.executable, "-m", "cloverleaf.cli"]
 
 # Every process this test file starts (and theirs, orphans included) inherits this marker.
-MARKER = f"CLOVERLEAF_ORPHANS_RUN={os.getpid()}-{time.time_ns()}"
-os.environ[MARKER.split("=")[0]] = MARKER.split("=")[1]
-
-
-def our_processes():
-    found = []
-    for proc in Path("/proc").iterdir():
-        if not proc.name.isdigit() or int(proc.name) == os.getpid():
-            continue
-        try:
-            env = (proc / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if MARKER.encode() in env:
-            found.append(int(proc.name))
-    return found
+MARK = Marked("CLOVERLEAF_ORPHANS_RUN")
+our_processes = MARK.processes
 
 
 def cmdline(pid):
@@ -45,10 +32,7 @@ def cmdline(pid):
 
 
 def wait_gone(timeout=15.0):
-    deadline = time.monotonic() + timeout
-    while our_processes() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    return our_processes()
+    return MARK.wait_gone(timeout)
 
 
 def kill_ours():

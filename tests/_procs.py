@@ -1,0 +1,31 @@
+"""The processes a test module started, found by a marker in their environment (every
+child inherits it, orphans included; other cloverleaf processes on the machine do not)."""
+
+import os
+import time
+from pathlib import Path
+
+
+class Marked:
+    def __init__(self, name: str) -> None:
+        self.marker = f"{name}={os.getpid()}-{time.time_ns()}".encode()
+        os.environ[name] = self.marker.decode().split("=", 1)[1]
+
+    def processes(self) -> list[int]:
+        found = []
+        for proc in Path("/proc").iterdir():
+            if not proc.name.isdigit() or int(proc.name) == os.getpid():
+                continue
+            try:
+                env = (proc / "environ").read_bytes().split(b"\0")
+            except OSError:  # gone meanwhile, or not ours to read
+                continue
+            if self.marker in env:
+                found.append(int(proc.name))
+        return found
+
+    def wait_gone(self, timeout: float = 10.0) -> list[int]:
+        deadline = time.monotonic() + timeout
+        while self.processes() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        return self.processes()
