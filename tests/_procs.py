@@ -1,5 +1,6 @@
 """The processes a test module started, found by a marker in their environment (every
-child inherits it, orphans included; other cloverleaf processes on the machine do not)."""
+child inherits it, orphans included; other cloverleaf processes on the machine do not).
+A detached NLP compiler (and the gcc it runs) is not counted: it is meant to outlive."""
 
 import os
 import time
@@ -20,12 +21,17 @@ class Marked:
                 env = (proc / "environ").read_bytes().split(b"\0")
             except OSError:  # gone meanwhile, or not ours to read
                 continue
-            if self.marker in env:
+            if self.marker in env and not self._compiler(proc):
                 found.append(int(proc.name))
         return found
 
-    def wait_gone(self, timeout: float = 10.0) -> list[int]:
-        deadline = time.monotonic() + timeout
-        while self.processes() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        return self.processes()
+    @staticmethod
+    def _compiler(proc: Path) -> bool:
+        """A detached NLP compiler (agents/codegen.py) outlives its agent on purpose: it
+        finishes the library for the next process. It and the gcc it runs are the only
+        processes of ours at a raised nice value (codegen.COMPILER_NICE)."""
+        try:
+            fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return False
+        return int(fields[16]) > 0  # /proc/PID/stat field 19, nice (the fields after the name start at 3)
