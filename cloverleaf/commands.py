@@ -43,8 +43,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def check_outputs(args: argparse.Namespace) -> None:
     """Before a run: the figures it is asked for need the [report] extra (say so now, not after it)."""
-    if getattr(args, "plot", None) or getattr(args, "report", None):
+    if getattr(args, "report", None):
         import cloverleaf.sim.reporting.report  # noqa: F401
+    elif getattr(args, "plot", None):
+        import cloverleaf.sim.reporting.plot  # noqa: F401
 
 
 def check_size(scenario: Any, clock: str, speed: float, insist: bool) -> None:
