@@ -44,7 +44,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def check_outputs(args: argparse.Namespace) -> None:
     """Before a run: the figures it is asked for need the [report] extra (say so now, not after it)."""
     if getattr(args, "report", None):
-        import cloverleaf.sim.reporting.report  # noqa: F401
+        import cloverleaf.sim.reporting.report
     elif getattr(args, "plot", None):
         import cloverleaf.sim.reporting.plot  # noqa: F401
 

@@ -35,3 +35,9 @@ class Marked:
         except (OSError, IndexError):
             return False
         return int(fields[16]) > 0  # /proc/PID/stat field 19, nice (the fields after the name start at 3)
+
+    def wait_gone(self, timeout: float = 10.0) -> list[int]:
+        deadline = time.monotonic() + timeout
+        while self.processes() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        return self.processes()
