@@ -11,7 +11,8 @@ Connects to one autopilot (any pymavlink connection string) and behaves as an on
   selected again. DO_REPOSITION never carries the change-mode flag.
 - It refuses to command a point (or fly a plan) beyond the mission's geofence.
 - Time: every stamp is the autopilot's boot clock, mapped to UTC by SYSTEM_TIME (GPS)
-  or by the host's clock, then to mission time (`kernel.clock`); no state before that.
+  or by the host's clock, then to mission time (`kernel.clock`); no state before that,
+  and no command while that mapping is lost to a reboot (`agents.bridge_time`).
   Messages stamped at different instants are paired as `agents.telemetry` says.
 - In GUIDED it holds altitude with DO_REPOSITION, streams the plan's bank with SET_ATTITUDE_TARGET
   (roll only, type_mask 0xC6) once per ATTITUDE report, and its airspeed with DO_CHANGE_SPEED.
@@ -28,10 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.agents.bridge_time import TimeHandling
 from cloverleaf.agents.config import BridgeConfig
 from cloverleaf.agents.link import LinkContext, LinkHealth
 from cloverleaf.agents.telemetry import Attitude, Position, compose
-from cloverleaf.kernel.clock import TIME_SOURCES, BootClock, MissionClock
+from cloverleaf.kernel.clock import TIME_SOURCES, MissionClock
 from cloverleaf.kernel.models import BANK, V
 from cloverleaf.kernel.plan import Plan, VehicleState
 from cloverleaf.protocol.mavlink.connection import LinkError, M, MavConnection, enum_name
@@ -51,14 +53,14 @@ LINK_TIMEOUT_S = 3.0
 HOLD_MOVE_M = 100.0  # re-send the guided point only when the hold point moved this far
 
 
-class MavlinkBridge:
+class MavlinkBridge(TimeHandling):
     def __init__(self, cfg: BridgeConfig) -> None:
         if cfg.time_source not in TIME_SOURCES:
             raise ValueError(f"time source must be one of {TIME_SOURCES}, got {cfg.time_source!r}")
         self.cfg = cfg
         self.mav = MavConnection(cfg.connection, cfg.sysid, (cfg.sysid, cfg.autopilot_component), cfg.tlog)
         self.clock = MissionClock(cfg.mission_start_unix_s)
-        self.boot = BootClock()
+        self._init_time()
         self._plan: Plan | None = None
         self._pos: Position | None = None
         self._att: tuple[Attitude, int] | None = None  # with its raw time_boot_ms
@@ -91,13 +93,7 @@ class MavlinkBridge:
         self._last_heartbeat = time.monotonic()
         log.info("%s: autopilot system %d on %s, in %s", cfg.vehicle_id, cfg.sysid, cfg.connection,
                  mode_name(hb.custom_mode))
-        interval_us = 1e6 / cfg.telemetry_hz
-        for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD,
-                    M.MAVLINK_MSG_ID_HEARTBEAT):  # heartbeats at this rate: a mode change is seen at once
-            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval_us)
-        for mid in (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME):
-            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6)
-        self._command_long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_SYSTEM_TIME)
+        self._request_streams()  # (agents.bridge_time: again after a reboot)
         if cfg.engage and self.mode != GUIDED:
             log.info("%s: engaging: asking for GUIDED (was %s)", cfg.vehicle_id, mode_name(self.mode))
             self._command_long(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
@@ -138,9 +134,6 @@ class MavlinkBridge:
                 continue
             self._on_message(msg, now)
 
-    def _mission_s(self, boot_ms: int) -> float | None:
-        return self.boot.mission_s(boot_ms, self.clock, time.time() if self.cfg.time_source == "host" else None)
-
     def _on_message(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
@@ -149,15 +142,15 @@ class MavlinkBridge:
                 log.warning("%s: MAVLink link back", self.cfg.vehicle_id)
             self.link_lost = False
             self._on_mode(msg.custom_mode)
-        elif kind == "SYSTEM_TIME" and self.cfg.time_source == "gps":
-            self.boot.gps(msg.time_unix_usec, msg.time_boot_ms)
+        elif kind == "SYSTEM_TIME":  # (host time too: its boot stamp shows a reboot)
+            self._on_system_time(msg)
         elif kind == "GLOBAL_POSITION_INT":
-            t = self._mission_s(msg.time_boot_ms)
+            t = self._mission_s(msg.time_boot_ms, kind)
             if t is not None:
                 north, east = global_e7_to_ned(msg.lat, msg.lon, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
                 self._pos = Position(t, north, east, cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
         elif kind == "ATTITUDE":
-            t = self._mission_s(msg.time_boot_ms)
+            t = self._mission_s(msg.time_boot_ms, kind)
             if t is not None:
                 self._att = (Attitude(t, float(msg.roll), float(msg.yaw)), int(msg.time_boot_ms))
                 if self._pos is not None:
@@ -178,6 +171,7 @@ class MavlinkBridge:
         if mode == self.mode:
             return
         before, self.mode = self.mode, mode
+        self._on_mode_changed(before, mode)
         if mode == GUIDED:
             log.warning("%s: %s selected: engaged, commanding resumes", self.cfg.vehicle_id, mode_name(mode))
         else:
@@ -193,7 +187,8 @@ class MavlinkBridge:
         return self.mode == GUIDED and not self.link_lost
 
     def health(self) -> LinkHealth:
-        return LinkHealth(engaged=self._commanding() and self._state is not None, note=self.status_note(),
+        return LinkHealth(engaged=self._commanding() and self._state is not None and self.time_valid,
+                          note=self.status_note(),
                           dropped=self.mav.foreign, released=self.mode is not None and self.mode != GUIDED)
 
     def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
@@ -204,8 +199,9 @@ class MavlinkBridge:
             self.loiter(plan, hold_ne_m)
             return
         self._plan = plan
-        if self._att is not None:
-            self._command_for(*self._att)
+        att = self._att  # (the reader thread drops it when the time base is lost)
+        if att is not None:
+            self._command_for(*att)
         self._hold_over(hold_ne_m)
 
     def loiter(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
@@ -242,7 +238,7 @@ class MavlinkBridge:
     # -- commands from the plan -----------------------------------------------------
     def _command_for(self, att: Attitude, time_boot_ms: int) -> None:
         plan = self._plan
-        if plan is None or not self._commanding():
+        if plan is None or not self._commanding() or not self.time_valid:  # never through a stale time base
             return
         t_s = att.t_s
         _x, u = plan.sample(np.array([t_s + self.cfg.roll_lead_s]))
@@ -262,8 +258,8 @@ class MavlinkBridge:
             parts.append("mavlink link lost")
         if self.mode is not None and self.mode != GUIDED:
             parts.append(f"released: autopilot in {mode_name(self.mode)}, not GUIDED")
-        if self.boot.offset_s is None:
-            parts.append(f"no {'SYSTEM_TIME (GPS time)' if self.cfg.time_source == 'gps' else 'time stamp'} yet")
+        if self._time_note():
+            parts.append(self._time_note())
         if self.fence_refusals:
             parts.append(f"{self.fence_refusals} command(s) refused at the geofence")
         if self.rejected:

@@ -1,0 +1,120 @@
+"""The bridge's time base, and what it does when that is lost: a mixin of `MavlinkBridge`.
+
+Every stamp the autopilot sends is mapped through `kernel.timebase.TimeBase`. When the
+mapping is dropped (the autopilot rebooted, lost its GPS time, or re-paired its clocks)
+the bridge stops the attitude stream at once and forgets the telemetry of the old boot:
+no state, no roll and no speed command is ever made through a stale time base, and the
+agent's state goes stale rather than wrong. The guided point is sent again at the next
+plan, since a rebooted autopilot has forgotten it, and so are the stream intervals
+(SET_MESSAGE_INTERVAL does not survive a reboot). GUIDED, without the roll stream, circles
+its guided point, as on a safe loiter. Commanding resumes at the first attitude report
+after the time base is re-paired.
+
+A rebooted ArduPlane comes back in its INITIAL_MODE. With `engage` (the operator let the
+bridge select GUIDED at start) and a vehicle that was in GUIDED until the reboot, the
+bridge selects GUIDED again, once per reboot; without it, the vehicle stays released
+until someone selects GUIDED.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any
+
+from cloverleaf.agents.config import BridgeConfig
+from cloverleaf.kernel.clock import MissionClock
+from cloverleaf.kernel.timebase import TimeBase
+from cloverleaf.protocol.mavlink.connection import M
+from cloverleaf.protocol.mavlink.modes import GUIDED, mode_name
+
+log = logging.getLogger(__name__)
+
+REBOOT_MODE_WINDOW_S = 3.0  # a mode change this near a reboot is the reboot's, not a pilot's
+
+
+class TimeHandling:
+    cfg: BridgeConfig
+    clock: MissionClock
+    mode: int | None
+    _pos: Any
+    _att: Any
+    _held_at: tuple[float, float] | None
+    _last_speed_cmd: tuple[float, float] | None
+
+    def _command_long(self, cmd: int, p1: float = 0, p2: float = 0, p3: float = 0) -> None: ...
+
+    def _init_time(self) -> None:
+        self.timebase = TimeBase(self.cfg.time_source)
+        self._lost_at: float | None = None  # (monotonic) when the time base was last dropped
+        self._left_guided_at: float | None = None  # when the mode last went from GUIDED to another
+        self._reengaged_for: float | None = None  # the loss a re-engagement answered
+
+    def _request_streams(self) -> None:
+        """At start, and again after a reboot (an autopilot forgets SET_MESSAGE_INTERVAL)."""
+        interval_us = 1e6 / self.cfg.telemetry_hz
+        for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD,
+                    M.MAVLINK_MSG_ID_HEARTBEAT):  # heartbeats at this rate: a mode change is seen at once
+            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval_us)
+        for mid in (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME):
+            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6)
+        self._command_long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_SYSTEM_TIME)
+
+    @property
+    def time_valid(self) -> bool:
+        return self.timebase.valid
+
+    def _mission_s(self, boot_ms: int, kind: str = "") -> float | None:
+        host = time.time() if self.cfg.time_source == "host" else None
+        t = self.timebase.mission_s(int(boot_ms), self.clock, host, kind)
+        self._on_time_events()
+        late = self.timebase.overdue(time.monotonic())
+        if late is not None:
+            hint = "; use --time-source host" if late.why.startswith("no SYSTEM_TIME") else ""
+            log.warning("%s: %s message(s) from system %d not stamped: %s%s", self.cfg.vehicle_id, late.kinds,
+                        self.cfg.sysid, late.why, hint)
+        return t
+
+    def _on_system_time(self, msg: Any) -> None:
+        self.timebase.system_time(int(msg.time_unix_usec), int(msg.time_boot_ms))
+        self._on_time_events()
+
+    def _on_time_events(self) -> None:
+        vid = self.cfg.vehicle_id
+        for ev in self.timebase.take_events():
+            if ev.lost:
+                self._pos = self._att = None  # the old boot's telemetry: never paired with the new
+                self._last_speed_cmd = None
+                self._held_at = None  # a rebooted autopilot has forgotten its guided point
+                if ev.restart:
+                    self._lost_at = time.monotonic()
+                log.warning("%s: autopilot %s: time base dropped, attitude stream stopped", vid, ev.what)
+                self._request_streams()  # a reboot forgets SET_MESSAGE_INTERVAL
+                self._reengage_after_reboot()
+            elif ev.again:
+                log.warning("%s: time base re-paired by %s: resuming", vid, ev.what)
+                self._request_streams()  # again: those sent at the loss may have met an autopilot still booting
+            else:
+                log.info("%s: time base paired by %s", vid, ev.what)
+
+    def _on_mode_changed(self, before: int | None, mode: int) -> None:
+        """The mode changed: remember when GUIDED was left, in case a reboot did it."""
+        if before == GUIDED and mode != GUIDED:
+            self._left_guided_at = time.monotonic()
+            self._reengage_after_reboot()
+
+    def _reengage_after_reboot(self) -> None:
+        """A reboot took the vehicle out of GUIDED (both within REBOOT_MODE_WINDOW_S): with
+        `engage`, select GUIDED again, once for this reboot."""
+        lost, left = self._lost_at, self._left_guided_at
+        if not self.cfg.engage or lost is None or left is None or self._reengaged_for == lost:
+            return
+        if abs(lost - left) > REBOOT_MODE_WINDOW_S or self.mode == GUIDED:
+            return
+        self._reengaged_for = lost
+        log.warning("%s: the autopilot came back from its reboot in %s: selecting GUIDED again (--engage)",
+                    self.cfg.vehicle_id, mode_name(self.mode))
+        self._command_long(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
+
+    def _time_note(self) -> str:
+        return self.timebase.note()

@@ -1,0 +1,112 @@
+"""An autopilot that reboots mid-flight, against the bridge over UDP: its boot clock starts
+again near 0 and it has no GPS time for 8 s. The bridge streams nothing through the stale
+time base, the aircraft circles its guided point meanwhile, and the bridge resumes within
+5 s of GPS time coming back (at once with the host clock), with its streams asked for again."""
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from _vehicle import START_UNIX, Vehicle, make_bridge
+
+from cloverleaf.kernel.plan import Plan
+from cloverleaf.sim.ardupilot.autopilot import MODES
+from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S
+
+GPS_GONE_S = 8.0
+STREAMED = ("SET_ATTITUDE_TARGET", "MAV_CMD_DO_CHANGE_SPEED")  # what is made from mission time
+
+
+def turning_plan() -> Plan:
+    t = np.linspace(0, 400, 11)
+    return Plan(t, np.tile([0.0, 0, 15.0, 0], (11, 1)), np.tile([0.0, math.radians(15.0)], (11, 1)), (0.0, 0.0),
+                91.44)
+
+
+def wait(cond, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return cond()
+
+
+def bridge_commands(vehicle, since_s):
+    return [c for c in vehicle.ep.events.commands if c[2] == "1/191" and c[0] >= since_s]
+
+
+def reboot(vehicle, gps_gone_s):
+    """Reboot the simulated autopilot now; returns the mission time it happened at. Uses
+    the endpoint's own `reboot` where it has one; else does what it does: the boot clock
+    from 0, no GPS time for `gps_gone_s`, default stream intervals, back in FBWA."""
+    ep = vehicle.ep
+    if hasattr(ep, "reboot"):
+        t = vehicle.t
+        ep.reboot(gps_gone_s)
+        return t
+    t = vehicle.t
+    ep.stamping = dataclasses.replace(ep.stamping, boot_s=-t, start_unix_s=0.0)
+    ep.intervals_s = dict(DEFAULT_INTERVALS_S)
+    ep.last_attitude_target_ms = ep.last_attitude_ms = None
+    vehicle.ap.forced_roll_t_s = None
+    vehicle.ap.set_mode(MODES["FBWA"], vehicle.x)
+
+    def gps_back():
+        while vehicle.t < t + gps_gone_s and not vehicle.stop.is_set():
+            time.sleep(0.01)
+        ep.stamping = dataclasses.replace(ep.stamping, start_unix_s=START_UNIX)
+
+    threading.Thread(target=gps_back, daemon=True).start()
+    return t
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source", ["gps", "host"])
+def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_dir, caplog, source):
+    caplog.set_level(logging.INFO, logger="cloverleaf")
+    vehicle = Vehicle(scenario_dir, stamping="ardupilot", boot_s=412.0)
+    bridge = make_bridge(vehicle, time_source=source)  # --engage
+    try:
+        bridge.start()
+        bridge.fly(turning_plan(), (0.0, 0.0))
+        assert wait(lambda: vehicle.ep.counters.attitude_targets > 10 and bridge.health().engaged)
+        t_r = reboot(vehicle, GPS_GONE_S)
+        t_back = t_r + GPS_GONE_S
+        seen = []  # (t, mode, roll override active, engaged, note) while GPS time is gone
+        replanned = False
+        while vehicle.t < t_back - 0.1:
+            h = bridge.health()
+            seen.append((vehicle.t, vehicle.ap.mode, vehicle.ap.roll_override_active(vehicle.t), h.engaged, h.note))
+            if vehicle.t > t_r + 1.5 and not replanned:  # the agent goes on planning (from its stale state)
+                bridge.fly(turning_plan(), (0.0, 0.0))
+                replanned = True
+            time.sleep(0.05)
+        assert wait(lambda: any(c[1] == "SET_ATTITUDE_TARGET" for c in bridge_commands(vehicle, t_back - 0.1)), 10)
+        cmds = bridge_commands(vehicle, t_r)
+    finally:
+        bridge.close()
+        vehicle.close()
+    reboot_log = [r.getMessage() for r in caplog.records if "rebooted" in r.getMessage()]
+    assert reboot_log and reboot_log[0].startswith("uav1: autopilot rebooted (boot clock stepped back 4")
+    assert reboot_log[0].endswith("s): time base dropped, attitude stream stopped")
+    # GUIDED again (the reboot came back in FBWA; --engage), at once, by the bridge
+    assert [m for t, m, who in vehicle.ep.events.modes if who == "1/191" and t >= t_r] == ["GUIDED"]
+    assert any(c[1] == "MAV_CMD_SET_MESSAGE_INTERVAL" for c in cmds)  # the streams asked for again
+    resumed = min(t for t, name, _ in cmds if name == "SET_ATTITUDE_TARGET")
+    if source == "gps":
+        assert "uav1: time base re-paired by SYSTEM_TIME: resuming" in caplog.text
+        stale = [c for c in cmds if c[1] in STREAMED and c[0] < t_back]
+        assert stale == [], f"streamed without a time base: {stale[:3]}"
+        assert t_back <= resumed < t_back + 5.0
+        gap = [s for s in seen if s[0] > t_r + 0.5]
+        assert gap and not any(s[3] for s in gap)  # not engaged meanwhile, and says why
+        assert all("rebooted" in s[4] for s in gap if s[1] == MODES["GUIDED"])
+        loitering = [s for s in gap if s[0] > t_r + 4.0]  # the 3 s roll override over: GUIDED's own loiter
+        assert loitering and all(s[1] == MODES["GUIDED"] and not s[2] for s in loitering)
+    else:
+        assert "uav1: time base re-paired by the host clock: resuming" in caplog.text
+        assert resumed < t_r + 5.0  # the host clock re-pairs at once
+    assert vehicle.ep.last_attitude_target_ms < (vehicle.t - t_r + 5.0) * 1000  # stamped in the new boot
