@@ -70,9 +70,9 @@ class TimeHandling:
         self._on_time_events()
         late = self.timebase.overdue(time.monotonic())
         if late is not None:
-            hint = "; use --time-source host" if late.why.startswith("no SYSTEM_TIME") else ""
-            log.warning("%s: %s message(s) from system %d not stamped: %s%s", self.cfg.vehicle_id, late.kinds,
-                        self.cfg.sysid, late.why, hint)
+            hint = "; use --time-source host" if self.timebase.lost_what is None else ""
+            log.warning("%s: %s message%s from system %d not stamped: %s%s", self.cfg.vehicle_id, late.kinds,
+                        "" if late.count == 1 else "s", self.cfg.sysid, late.why, hint)
         return t
 
     def _on_system_time(self, msg: Any) -> None:

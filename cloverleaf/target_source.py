@@ -4,7 +4,9 @@ outside the simulator, each with its own time stamp and position uncertainty.
 - mavlink: a tracker or ground vehicle over MAVLink (selected by system id, component
   checked), streaming GLOBAL_POSITION_INT (position and GPS velocity) or FOLLOW_TARGET
   (its covariance, when given, is the uncertainty). Stamps are that system's boot clock,
-  mapped to UTC by its SYSTEM_TIME (or this host's clock), then to mission time.
+  mapped to UTC by its SYSTEM_TIME (or this host's clock), then to mission time; a reboot
+  of that system drops the mapping until it is re-paired (`kernel.timebase`), and stamps
+  that cannot be mapped are a warning once per interval.
 - file: a track file (`kernel.track`: CSV or GeoJSON of time, lat, lon) replayed against
   the mission clock: the simulator's ticks (lockstep) or UTC (a real mission).
 - detections: JSON detections on `detection/<id>` (schema in `protocol.detection`) from an
@@ -20,9 +22,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from cloverleaf.kernel.clock import BootClock, MissionClock
+from cloverleaf.kernel.clock import MissionClock
 from cloverleaf.kernel.geodesy import geodetic_to_ned, ned_to_geodetic
 from cloverleaf.kernel.target_filter import UNKNOWN_VELOCITY
+from cloverleaf.kernel.timebase import TimeBase
 from cloverleaf.kernel.track import load_track
 from cloverleaf.protocol.codec import ProtocolError, encode
 from cloverleaf.protocol.detection import decode_detection
@@ -101,7 +104,7 @@ class TargetSource:
             raise ValueError(f"target message must be one of {MESSAGES}, got {cfg.message!r}")
         assert cfg.connection
         mav = MavConnection(cfg.connection, cfg.sysid, (cfg.sysid, cfg.component), cfg.tlog)
-        boot = BootClock()
+        boot = TimeBase(cfg.time_source)
         try:
             hb = mav.wait_heartbeat(time.monotonic() + 30.0, other=lambda m: self._on_mavlink(m, boot))
             if hb is None:
@@ -123,17 +126,19 @@ class TargetSource:
             self.dropped += mav.foreign
             mav.close()
 
-    def _on_mavlink(self, msg: Any, boot: BootClock) -> None:
+    def _on_mavlink(self, msg: Any, boot: TimeBase) -> None:
         kind = msg.get_type()
-        if kind == "SYSTEM_TIME" and self.cfg.time_source == "gps":
-            boot.gps(msg.time_unix_usec, msg.time_boot_ms)
+        if kind == "SYSTEM_TIME":  # (host time too: its boot stamp shows a reboot)
+            boot.system_time(int(msg.time_unix_usec), int(msg.time_boot_ms))
+            self._on_time(boot)
             return
         if kind != self.cfg.message:
             return
         stamp = msg.time_boot_ms if kind == "GLOBAL_POSITION_INT" else msg.timestamp
-        t = boot.mission_s(int(stamp), self.clock, time.time() if self.cfg.time_source == "host" else None)
+        t = boot.mission_s(int(stamp), self.clock, time.time() if self.cfg.time_source == "host" else None, kind)
+        self._on_time(boot)
         if t is None:
-            return  # no time base yet
+            return  # no time base (yet, or since a reboot): counted, and said once per interval
         if kind == "GLOBAL_POSITION_INT":
             gps_vel = (cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
             self.publish(t, msg.lat / 1e7, msg.lon / 1e7, gps_vel, self.cfg.sigma_m, self.cfg.vel_sigma_m_s)
@@ -143,6 +148,23 @@ class TargetSource:
             has_vel = bool(msg.est_capabilities & 0b10)
             vel = (float(msg.vel[0]), float(msg.vel[1])) if has_vel else None
             self.publish(t, msg.lat / 1e7, msg.lon / 1e7, vel, sigma, self.cfg.vel_sigma_m_s)
+
+    def _on_time(self, boot: TimeBase) -> None:
+        """Log what happened to the time base, and the fixes it could not stamp."""
+        sysid = self.cfg.sysid
+        for ev in boot.take_events():
+            if ev.lost:
+                log.warning("%s: system %d %s: time base dropped, no fixes until it is re-paired", self.sender, sysid,
+                            ev.what)
+            elif ev.again:
+                log.warning("%s: time base re-paired by %s: fixes resume", self.sender, ev.what)
+            else:
+                log.info("%s: time base paired by %s", self.sender, ev.what)
+        late = boot.overdue(time.monotonic())
+        if late is not None:
+            hint = "; use --time-source host" if boot.lost_what is None else ""
+            log.warning("%s: %s message%s from system %d not stamped: %s%s", self.sender, late.kinds,
+                        "" if late.count == 1 else "s", sysid, late.why, hint)
 
     def _run_file(self, done: Callable[[], bool]) -> None:
         cfg = self.cfg

@@ -5,11 +5,14 @@ autopilot or a tracker would: HEARTBEAT (MAV_TYPE_GROUND_ROVER) and SYSTEM_TIME 
 and GLOBAL_POSITION_INT at `rate_hz`, position with `noise_m` of Gaussian error and
 velocity with `vel_noise_m_s`, each message stamped when it goes out by its own boot
 clock. It answers nothing: a target source only listens (`cloverleaf target --mavlink`).
+`reboot` restarts it as an autopilot restarts: the boot clock from 0, and no GPS time in
+SYSTEM_TIME (time_unix_usec 0) until its receiver has time again.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import time
 from collections import Counter
@@ -58,6 +61,9 @@ class MavlinkRover:
         self.next_fix_s = 0.0
         self.next_beat_s = 0.0
         self.fixes_sent = 0
+        self.boot_zero_s = -options.boot_s  # mission time at which the boot clock read 0
+        self.gps_back_s = -math.inf  # SYSTEM_TIME has GPS time from this mission time on
+        self.reboots: list[float] = []
 
     @property
     def connection_string(self) -> str:
@@ -71,6 +77,12 @@ class MavlinkRover:
                 self.sock.sendto(buf, addr)
             except OSError as exc:
                 log.debug("rover: send to %s failed: %s", addr, exc)
+
+    def reboot(self, t_s: float, gps_gone_s: float = 8.0) -> None:
+        """Restart at mission time t_s: the boot clock from 0, no GPS time for gps_gone_s."""
+        self.boot_zero_s, self.gps_back_s = t_s, t_s + max(0.0, gps_gone_s)
+        self.reboots.append(t_s)
+        log.warning("rover system %d: rebooted at t=%.1f s (no GPS time for %.1f s)", self.o.sysid, t_s, gps_gone_s)
 
     def beat(self) -> None:
         self._send(self.mav.heartbeat_encode(M.MAV_TYPE_GROUND_ROVER, M.MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -96,11 +108,12 @@ class MavlinkRover:
         if not self.peers:
             return
         jitter = float(self.rng.uniform(0.0, 0.01))
-        boot_ms = round((t_s + jitter + self.o.boot_s) * 1000) & 0xFFFFFFFF
+        boot_ms = round((t_s + jitter - self.boot_zero_s) * 1000) & 0xFFFFFFFF
         if t_s + 1e-9 >= self.next_beat_s:
             self.next_beat_s = t_s + 1.0
             self.beat()
-            unix_us = round((self.o.start_unix_s + t_s + jitter) * 1e6) if self.o.start_unix_s > 0 else 0
+            has_gps = self.o.start_unix_s > 0 and t_s >= self.gps_back_s
+            unix_us = round((self.o.start_unix_s + t_s + jitter) * 1e6) if has_gps else 0
             self._send(self.mav.system_time_encode(unix_us, boot_ms))
         if self.o.rate_hz > 0 and t_s + 1e-9 >= self.next_fix_s:
             self.next_fix_s = t_s + 1.0 / self.o.rate_hz
