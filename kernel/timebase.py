@@ -136,7 +136,8 @@ class TimeBase:
         if self.valid:
             return ""
         if self.lost_what is not None:
-            return f"time base dropped: it {self.lost_what}; {self.why_unstamped()}"
+            waiting = "SYSTEM_TIME with GPS time" if self.source == "gps" else "a stamp"
+            return f"time base dropped: it {self.lost_what}; waiting for {waiting}"
         return f"no time base yet: {self.why_unstamped()}"
 
     # -- rules ------------------------------------------------------------------------

@@ -75,17 +75,20 @@ def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_d
         assert wait(lambda: vehicle.ep.counters.attitude_targets > 10 and bridge.health().engaged)
         t_r = reboot(vehicle, GPS_GONE_S)
         t_back = t_r + GPS_GONE_S
-        seen = []  # (t, mode, roll override active, engaged, note) while GPS time is gone
+        seen = []  # (t, mode, roll override active, engaged, note, state's t) while GPS time is gone
         replanned = False
         while vehicle.t < t_back - 0.1:
             h = bridge.health()
-            seen.append((vehicle.t, vehicle.ap.mode, vehicle.ap.roll_override_active(vehicle.t), h.engaged, h.note))
+            seen.append((vehicle.t, vehicle.ap.mode, vehicle.ap.roll_override_active(vehicle.t), h.engaged, h.note,
+                         bridge.state().t_s))
             if vehicle.t > t_r + 1.5 and not replanned:  # the agent goes on planning (from its stale state)
                 bridge.fly(turning_plan(), (0.0, 0.0))
                 replanned = True
             time.sleep(0.05)
         assert wait(lambda: any(c[1] == "SET_ATTITUDE_TARGET" for c in bridge_commands(vehicle, t_back - 0.1)), 10)
         cmds = bridge_commands(vehicle, t_r)
+        if source == "gps":  # (the host clock is not the harness's mission clock)
+            assert wait(lambda: abs(bridge.state().t_s - vehicle.t) < 0.5)  # the state is current again
     finally:
         bridge.close()
         vehicle.close()
@@ -103,6 +106,7 @@ def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_d
         assert t_back <= resumed < t_back + 5.0
         gap = [s for s in seen if s[0] > t_r + 0.5]
         assert gap and not any(s[3] for s in gap)  # not engaged meanwhile, and says why
+        assert all(t_r - 1.0 < s[5] < t_r + 0.5 for s in gap)  # the state went stale, never wrong
         assert all("rebooted" in s[4] for s in gap if s[1] == MODES["GUIDED"])
         loitering = [s for s in gap if s[0] > t_r + 4.0]  # the 3 s roll override over: GUIDED's own loiter
         assert loitering and all(s[1] == MODES["GUIDED"] and not s[2] for s in loitering)

@@ -97,7 +97,8 @@ def test_a_boot_clock_that_steps_back_drops_the_gps_mapping_until_the_next_syste
     assert tb.mission_s(2_000, clock, kind="ATTITUDE") is None
     (ev,) = tb.take_events()
     assert ev.lost and ev.restart and ev.what == "rebooted (boot clock stepped back 423.0 s)"
-    assert "rebooted" in tb.note() and "no GPS time since" in tb.note()
+    assert tb.note() == ("time base dropped: it rebooted (boot clock stepped back 423.0 s); "
+                         "waiting for SYSTEM_TIME with GPS time")
     tb.system_time(0, 2_500)  # no GPS time yet after the restart: no second event
     assert tb.mission_s(3_000, clock) is None and tb.mission_s(425_000, clock) is None  # nothing through the old one
     assert tb.take_events() == [] and tb.losses == 1
