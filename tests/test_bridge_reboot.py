@@ -3,19 +3,16 @@ again near 0 and it has no GPS time for 8 s. The bridge streams nothing through 
 time base, the aircraft circles its guided point meanwhile, and the bridge resumes within
 5 s of GPS time coming back (at once with the host clock), with its streams asked for again."""
 
-import dataclasses
 import logging
 import math
-import threading
 import time
 
 import numpy as np
 import pytest
-from _vehicle import START_UNIX, Vehicle, make_bridge
+from _vehicle import Vehicle, make_bridge
 
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.sim.ardupilot.autopilot import MODES
-from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S
 
 GPS_GONE_S = 8.0
 STREAMED = ("SET_ATTITUDE_TARGET", "MAV_CMD_DO_CHANGE_SPEED")  # what is made from mission time
@@ -39,27 +36,11 @@ def bridge_commands(vehicle, since_s):
 
 
 def reboot(vehicle, gps_gone_s):
-    """Reboot the simulated autopilot now; returns the mission time it happened at. Uses
-    the endpoint's own `reboot` where it has one; else does what it does: the boot clock
-    from 0, no GPS time for `gps_gone_s`, default stream intervals, back in FBWA."""
-    ep = vehicle.ep
-    if hasattr(ep, "reboot"):
-        t = vehicle.t
-        ep.reboot(gps_gone_s)
-        return t
+    """Reboot the simulated autopilot now (`MavlinkEndpoint.reboot`: the boot clock from 0,
+    no GPS time for `gps_gone_s`, default stream intervals, back in INITIAL_MODE, FBWA);
+    returns the mission time it happened at."""
     t = vehicle.t
-    ep.stamping = dataclasses.replace(ep.stamping, boot_s=-t, start_unix_s=0.0)
-    ep.intervals_s = dict(DEFAULT_INTERVALS_S)
-    ep.last_attitude_target_ms = ep.last_attitude_ms = None
-    vehicle.ap.forced_roll_t_s = None
-    vehicle.ap.set_mode(MODES["FBWA"], vehicle.x)
-
-    def gps_back():
-        while vehicle.t < t + gps_gone_s and not vehicle.stop.is_set():
-            time.sleep(0.01)
-        ep.stamping = dataclasses.replace(ep.stamping, start_unix_s=START_UNIX)
-
-    threading.Thread(target=gps_back, daemon=True).start()
+    vehicle.ep.reboot(gps_gone_s)
     return t
 
 
@@ -92,7 +73,8 @@ def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_d
     finally:
         bridge.close()
         vehicle.close()
-    reboot_log = [r.getMessage() for r in caplog.records if "rebooted" in r.getMessage()]
+    reboot_log = [r.getMessage() for r in caplog.records
+                  if r.name.startswith("cloverleaf.agents") and "rebooted" in r.getMessage()]
     assert reboot_log and reboot_log[0].startswith("uav1: autopilot rebooted (boot clock stepped back 4")
     assert reboot_log[0].endswith("s): time base dropped, attitude stream stopped")
     # GUIDED again (the reboot came back in FBWA; --engage), at once, by the bridge
