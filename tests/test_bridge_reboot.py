@@ -1,7 +1,8 @@
 """An autopilot that reboots mid-flight, against the bridge over UDP: its boot clock starts
 again near 0 and it has no GPS time for 8 s. The bridge streams nothing through the stale
 time base, the aircraft circles its guided point meanwhile, and the bridge resumes within
-5 s of GPS time coming back (at once with the host clock), with its streams asked for again."""
+5 s of GPS time coming back (at once with the host clock), with its streams asked for again;
+and the same in the field rehearsal, every process on its own (`launch --field --reboot`)."""
 
 import logging
 import math
@@ -96,3 +97,32 @@ def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_d
         assert "uav1: time base re-paired by the host clock: resuming" in caplog.text
         assert resumed < t_r + 5.0  # the host clock re-pairs at once
     assert vehicle.ep.last_attitude_target_ms < (vehicle.t - t_r + 5.0) * 1000  # stamped in the new boot
+
+
+@pytest.mark.slow
+def test_the_field_rehearsal_with_an_autopilot_reboot_at_40_s(scenario_dir, tmp_path):
+    """`launch --field --reboot uav1@40:8`: every process, the agents behind their bridges,
+    the autopilots stamping as ArduPlane does; uav1's autopilot reboots at 40 s, no GPS time for 8 s."""
+    import json
+    import subprocess
+    import sys
+
+    report = tmp_path / "report"
+    r = subprocess.run([sys.executable, "-m", "cloverleaf.cli", "--log-level", "warning", "launch",
+                        str(scenario_dir / "case4.toml"), "--field", "--reboot", "uav1@40:8", "--quiet", "--json",
+                        str(tmp_path / "out.json"), "--log-dir", str(tmp_path / "logs"), "--report", str(report)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    ev = json.loads((report / "record.json").read_text())["extra"]["vehicle_events"]["uav1"]
+    ((t_r, gone),) = ev["reboots"]
+    t_back = t_r + gone
+    cmds = [(t, name) for t, name, who in ev["commands"] if who == "1/191"]
+    stale = [(t, n) for t, n in cmds if t_r + 0.2 < t < t_back and n in STREAMED]
+    assert stale == [], stale[:3]
+    resumed = min(t for t, n in cmds if n == "SET_ATTITUDE_TARGET" and t > t_r + 0.2)
+    assert t_back <= resumed < t_back + 5.0
+    assert [(m, who) for _t, m, who in ev["modes"]] == [("GUIDED", "1/191"), ("FBWA", "reboot"), ("GUIDED", "1/191")]
+    assert any(n == "MAV_CMD_SET_MESSAGE_INTERVAL" and t > t_r for t, n in cmds)
+    assert "uav1: autopilot rebooted (boot clock stepped back" in r.stderr
+    assert "uav1: time base re-paired by SYSTEM_TIME: resuming" in r.stderr
+    assert json.loads((tmp_path / "out.json").read_text())["coverage"] > 0.6  # uav2 covered meanwhile
