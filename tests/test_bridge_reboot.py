@@ -126,3 +126,25 @@ def test_the_field_rehearsal_with_an_autopilot_reboot_at_40_s(scenario_dir, tmp_
     assert "uav1: autopilot rebooted (boot clock stepped back" in r.stderr
     assert "uav1: time base re-paired by SYSTEM_TIME: resuming" in r.stderr
     assert json.loads((tmp_path / "out.json").read_text())["coverage"] > 0.6  # uav2 covered meanwhile
+
+
+def test_an_autopilot_without_gps_time_is_a_warning_not_silence(scenario_dir, caplog):
+    import dataclasses
+
+    from cloverleaf.kernel import timebase
+
+    vehicle = Vehicle(scenario_dir)
+    vehicle.ep.stamping = dataclasses.replace(vehicle.ep.stamping, start_unix_s=0.0)  # no GPS fix
+    bridge = make_bridge(vehicle, engage=False)
+    try:
+        bridge.start()
+        assert wait(lambda: "not stamped" in caplog.text, timebase.WARN_AFTER_S + 5.0)
+        h = bridge.health()
+        assert not h.engaged and bridge.state() is None
+        assert "no time base yet: its SYSTEM_TIME carries no GPS time" in h.note
+    finally:
+        bridge.close()
+        vehicle.close()
+    (line,) = [r.getMessage() for r in caplog.records if "not stamped" in r.getMessage()]
+    assert line.startswith("uav1: ") and " ATTITUDE, " in line and "GLOBAL_POSITION_INT messages from system 1" in line
+    assert line.endswith("not stamped: its SYSTEM_TIME carries no GPS time (no GPS fix yet?); use --time-source host")
