@@ -125,8 +125,8 @@ class TimeBase:
             self._since = now_s
         if now_s - self._since < (WARN_EVERY_S if self._warned else WARN_AFTER_S):
             return None
-        out = Unstamped(sum(self._unstamped.values()),
-                        ", ".join(f"{n} {k}" for k, n in self._unstamped.most_common()), self.why_unstamped())
+        counts = sorted(self._unstamped.items(), key=lambda kn: (-kn[1], kn[0]))  # most first
+        out = Unstamped(sum(self._unstamped.values()), ", ".join(f"{n} {k}" for k, n in counts), self.why_unstamped())
         self._unstamped.clear()
         self._since, self._warned = now_s, True
         return out

@@ -146,5 +146,6 @@ def test_an_autopilot_without_gps_time_is_a_warning_not_silence(scenario_dir, ca
         bridge.close()
         vehicle.close()
     (line,) = [r.getMessage() for r in caplog.records if "not stamped" in r.getMessage()]
-    assert line.startswith("uav1: ") and " ATTITUDE, " in line and "GLOBAL_POSITION_INT messages from system 1" in line
+    assert line.startswith("uav1: ") and " ATTITUDE" in line and " GLOBAL_POSITION_INT" in line
+    assert " messages from system 1 not stamped" in line
     assert line.endswith("not stamped: its SYSTEM_TIME carries no GPS time (no GPS fix yet?); use --time-source host")
