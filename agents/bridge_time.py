@@ -49,9 +49,11 @@ class TimeHandling:
         self._lost_at: float | None = None  # (monotonic) when the time base was last dropped
         self._left_guided_at: float | None = None  # when the mode last went from GUIDED to another
         self._reengaged_for: float | None = None  # the loss a re-engagement answered
+        self._streams_asked_at = -1e9
 
     def _request_streams(self) -> None:
         """At start, and again after a reboot (an autopilot forgets SET_MESSAGE_INTERVAL)."""
+        self._streams_asked_at = time.monotonic()
         interval_us = 1e6 / self.cfg.telemetry_hz
         for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD,
                     M.MAVLINK_MSG_ID_HEARTBEAT):  # heartbeats at this rate: a mode change is seen at once
@@ -93,7 +95,8 @@ class TimeHandling:
                 self._reengage_after_reboot()
             elif ev.again:
                 log.warning("%s: time base re-paired by %s: resuming", vid, ev.what)
-                self._request_streams()  # again: those sent at the loss may have met an autopilot still booting
+                if time.monotonic() - self._streams_asked_at > 1.0:  # those sent at the loss may have met an
+                    self._request_streams()  # autopilot still booting
             else:
                 log.info("%s: time base paired by %s", vid, ev.what)
 
