@@ -2,12 +2,14 @@
 
 Every stamp the autopilot sends is mapped through `kernel.timebase.TimeBase`. When the
 mapping is dropped (the autopilot rebooted, lost its GPS time, or re-paired its clocks)
-the bridge stops the attitude stream at once and forgets the telemetry of the old boot:
-no state, no roll and no speed command is ever made through a stale time base, and the
-agent's state goes stale rather than wrong. The guided point is sent again at the next
+the bridge stops the attitude stream at once and forgets the plan and the telemetry of the
+old boot: no state, no roll and no speed command is ever made through a stale time base,
+and the agent's state goes stale rather than wrong. Until it is re-paired the link reports
+the vehicle released (as for a pilot override: the agent stops planning, the team plans
+without it) and not engaged, with the reason. The guided point is sent again at the next
 plan, since a rebooted autopilot has forgotten it, and so are the stream intervals
 (SET_MESSAGE_INTERVAL does not survive a reboot). GUIDED, without the roll stream, circles
-its guided point, as on a safe loiter. Commanding resumes at the first attitude report
+its guided point, as on a safe loiter. Commanding resumes with the agent's first plan
 after the time base is re-paired.
 
 A rebooted ArduPlane comes back in its INITIAL_MODE. With `engage` (the operator let the
@@ -40,6 +42,7 @@ class TimeHandling:
     _pos: Any
     _att: Any
     _held_at: tuple[float, float] | None
+    _plan: Any
     _last_speed_cmd: tuple[float, float] | None
 
     def _command_long(self, cmd: int, p1: float = 0, p2: float = 0, p3: float = 0) -> None: ...
@@ -66,6 +69,11 @@ class TimeHandling:
     def time_valid(self) -> bool:
         return self.timebase.valid
 
+    @property
+    def time_lost(self) -> bool:
+        """Dropped after a loss, not yet re-paired (not: never established yet)."""
+        return not self.timebase.valid and self.timebase.lost_what is not None
+
     def _mission_s(self, boot_ms: int, kind: str = "") -> float | None:
         host = time.time() if self.cfg.time_source == "host" else None
         t = self.timebase.mission_s(int(boot_ms), self.clock, host, kind)
@@ -86,6 +94,7 @@ class TimeHandling:
         for ev in self.timebase.take_events():
             if ev.lost:
                 self._pos = self._att = None  # the old boot's telemetry: never paired with the new
+                self._plan = None  # planned from the old boot's state: the agent plans anew when it is back
                 self._last_speed_cmd = None
                 self._held_at = None  # a rebooted autopilot has forgotten its guided point
                 if ev.restart:

@@ -188,8 +188,8 @@ class MavlinkBridge(TimeHandling):
 
     def health(self) -> LinkHealth:
         return LinkHealth(engaged=self._commanding() and self._state is not None and self.time_valid,
-                          note=self.status_note(),
-                          dropped=self.mav.foreign, released=self.mode is not None and self.mode != GUIDED)
+                          note=self.status_note(), dropped=self.mav.foreign,
+                          released=self.mode not in (None, GUIDED) or self.time_lost)
 
     def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         far = self.cfg.fence.first_breach(plan.states[:, :2], self.cfg.alt_m)

@@ -57,17 +57,19 @@ def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_d
         assert wait(lambda: vehicle.ep.counters.attitude_targets > 10 and bridge.health().engaged)
         t_r = reboot(vehicle, GPS_GONE_S)
         t_back = t_r + GPS_GONE_S
-        seen = []  # (t, mode, roll override active, engaged, note, state's t) while GPS time is gone
-        replanned = False
-        while vehicle.t < t_back - 0.1:
+        seen = []  # (t, mode, roll override active, engaged, note, state's t, released) after the reboot
+        flown = time.monotonic()
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
             h = bridge.health()
             seen.append((vehicle.t, vehicle.ap.mode, vehicle.ap.roll_override_active(vehicle.t), h.engaged, h.note,
-                         bridge.state().t_s))
-            if vehicle.t > t_r + 1.5 and not replanned:  # the agent goes on planning (from its stale state)
+                         bridge.state().t_s, h.released))
+            if not h.released and time.monotonic() - flown > 1.0:  # as the agent does: plans unless released
                 bridge.fly(turning_plan(), (0.0, 0.0))
-                replanned = True
+                flown = time.monotonic()
+            if any(c[1] == "SET_ATTITUDE_TARGET" for c in bridge_commands(vehicle, t_r + 0.5)):
+                break
             time.sleep(0.05)
-        assert wait(lambda: any(c[1] == "SET_ATTITUDE_TARGET" for c in bridge_commands(vehicle, t_back - 0.1)), 10)
         cmds = bridge_commands(vehicle, t_r)
         if source == "gps":  # (the host clock is not the harness's mission clock)
             assert wait(lambda: abs(bridge.state().t_s - vehicle.t) < 0.5)  # the state is current again
@@ -87,8 +89,9 @@ def test_a_reboot_mid_flight_stops_the_stream_until_time_is_re_paired(scenario_d
         stale = [c for c in cmds if c[1] in STREAMED and c[0] < t_back]
         assert stale == [], f"streamed without a time base: {stale[:3]}"
         assert t_back <= resumed < t_back + 5.0
-        gap = [s for s in seen if s[0] > t_r + 0.5]
+        gap = [s for s in seen if t_r + 0.5 < s[0] < t_back]
         assert gap and not any(s[3] for s in gap)  # not engaged meanwhile, and says why
+        assert all(s[6] for s in gap)  # released: the agent stops planning, the team plans without it
         assert all(t_r - 1.0 < s[5] < t_r + 0.5 for s in gap)  # the state went stale, never wrong
         assert all("rebooted" in s[4] for s in gap if s[1] == MODES["GUIDED"])
         loitering = [s for s in gap if s[0] > t_r + 4.0]  # the 3 s roll override over: GUIDED's own loiter
