@@ -107,6 +107,7 @@ def test_the_field_rehearsal_with_an_autopilot_reboot_at_40_s(scenario_dir, tmp_
     """`launch --field --reboot uav1@40:8`: every process, the agents behind their bridges,
     the autopilots stamping as ArduPlane does; uav1's autopilot reboots at 40 s, no GPS time for 8 s."""
     import json
+    import re
     import subprocess
     import sys
 
@@ -116,7 +117,8 @@ def test_the_field_rehearsal_with_an_autopilot_reboot_at_40_s(scenario_dir, tmp_
                         str(tmp_path / "out.json"), "--log-dir", str(tmp_path / "logs"), "--report", str(report)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    ev = json.loads((report / "record.json").read_text())["extra"]["vehicle_events"]["uav1"]
+    extra = json.loads((report / "record.json").read_text())["extra"]
+    ev = extra["vehicle_events"]["uav1"]
     ((t_r, gone),) = ev["reboots"]
     t_back = t_r + gone
     cmds = [(t, name) for t, name, who in ev["commands"] if who == "1/191"]
@@ -128,6 +130,10 @@ def test_the_field_rehearsal_with_an_autopilot_reboot_at_40_s(scenario_dir, tmp_
     assert any(n == "MAV_CMD_SET_MESSAGE_INTERVAL" and t > t_r for t, n in cmds)
     assert "uav1: autopilot rebooted (boot clock stepped back" in r.stderr
     assert "uav1: time base re-paired by SYSTEM_TIME: resuming" in r.stderr
+    states = [(t, st) for t, a, st in extra["agent_states"] if a == "uav1" and t >= t_r - 0.5]
+    assert states[0][1] == "released" and states[0][0] < t_r + 1.0  # the team plans without it meanwhile
+    assert any(st == "planning" and t_back <= t < t_back + 5.0 for t, st in states)
+    assert re.search(r"uav1: released at (39\.\d|40\.\d) s, engaged again at", r.stdout), r.stdout[-800:]
     assert json.loads((tmp_path / "out.json").read_text())["coverage"] > 0.6  # uav2 covered meanwhile
 
 
