@@ -49,6 +49,7 @@ class TimeHandling:
 
     def _init_time(self) -> None:
         self.timebase = TimeBase(self.cfg.time_source)
+        self.boot = self.timebase.boot  # its UTC mapping (offset_s None: none now)
         self._lost_at: float | None = None  # (monotonic) when the time base was last dropped
         self._left_guided_at: float | None = None  # when the mode last went from GUIDED to another
         self._reengaged_for: float | None = None  # the loss a re-engagement answered
