@@ -56,6 +56,7 @@ class BridgeConfig:
     time_source: str = "gps"  # "gps": SYSTEM_TIME; "host": this computer's (NTP-disciplined) clock
     fence: Fence = field(default_factory=Fence)
     tlog: str | None = None
+    signing_key: str | None = None  # sign with the key in this file (protocol.mavlink.signing)
     telemetry_hz: float = 10.0
     roll_lead_s: float = ROLL_LEAD_S  # command the plan's bank this far ahead: the roll loop lags
     speed_lead_s: float = SPEED_LEAD_S

@@ -56,6 +56,7 @@ class LinkContext:
     engage: bool = False
     time_source: str = "gps"
     tlog: str | None = None
+    signing_key: str | None = None  # MAVLink 2 signing with the key in this file (protocol.mavlink.signing)
     bounds: Bounds | None = None  # what a state of this mission can plausibly say (protocol.door)
 
     @staticmethod

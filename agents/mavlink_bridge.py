@@ -56,7 +56,8 @@ class MavlinkBridge:
         if cfg.time_source not in TIME_SOURCES:
             raise ValueError(f"time source must be one of {TIME_SOURCES}, got {cfg.time_source!r}")
         self.cfg = cfg
-        self.mav = MavConnection(cfg.connection, cfg.sysid, (cfg.sysid, cfg.autopilot_component), cfg.tlog)
+        self.mav = MavConnection(cfg.connection, cfg.sysid, (cfg.sysid, cfg.autopilot_component), cfg.tlog,
+                                 cfg.signing_key)
         self.clock = MissionClock(cfg.mission_start_unix_s)
         self.boot = BootClock()
         self._plan: Plan | None = None
@@ -71,8 +72,7 @@ class MavlinkBridge:
         self.mode: int | None = None
         self.link_lost = False
         self.rejected: list[str] = []
-        self.fence_refusals = 0
-        self.commands_sent = 0
+        self.fence_refusals = self.commands_sent = 0
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
 
@@ -86,7 +86,7 @@ class MavlinkBridge:
         hb = self.mav.wait_heartbeat(time.monotonic() + cfg.heartbeat_timeout_s)
         if hb is None:
             raise TimeoutError(f"no heartbeat from system {cfg.sysid} component {cfg.autopilot_component} on "
-                               f"{cfg.connection} within {cfg.heartbeat_timeout_s:.0f} s")
+                               f"{cfg.connection} within {cfg.heartbeat_timeout_s:.0f} s {self.mav.signing_problem()}")
         self.mode = hb.custom_mode
         self._last_heartbeat = time.monotonic()
         log.info("%s: autopilot system %d on %s, in %s", cfg.vehicle_id, cfg.sysid, cfg.connection,
@@ -189,8 +189,8 @@ class MavlinkBridge:
     def state(self) -> VehicleState | None:
         return self._state
 
-    def _commanding(self) -> bool:
-        return self.mode == GUIDED and not self.link_lost
+    def _commanding(self) -> bool:  # an autopilot that ignores us (signing) is not commanded either
+        return self.mode == GUIDED and not self.link_lost and not self.mav.signing_problem()
 
     def health(self) -> LinkHealth:
         return LinkHealth(engaged=self._commanding() and self._state is not None, note=self.status_note(),
@@ -257,7 +257,7 @@ class MavlinkBridge:
             self._command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, speed, -1)
 
     def status_note(self) -> str:
-        parts = []
+        parts = [self.mav.signing_problem()] if self.mav.signing_problem() else []
         if self.link_lost:
             parts.append("mavlink link lost")
         if self.mode is not None and self.mode != GUIDED:
@@ -290,8 +290,8 @@ def open_link(ctx: LinkContext) -> MavlinkBridge:
                                         home_lat_deg=ctx.home_lat_deg, home_lon_deg=ctx.home_lon_deg,
                                         alt_m=ctx.alt_m, mission_start_unix_s=ctx.mission_start_unix_s,
                                         sysid=ctx.sysid, engage=ctx.engage, time_source=ctx.time_source,
-                                        fence=ctx.fence, tlog=ctx.tlog, speed_min_m_s=ctx.limits.speed_min_m_s,
-                                        speed_max_m_s=ctx.limits.speed_max_m_s))
+                                        fence=ctx.fence, tlog=ctx.tlog, signing_key=ctx.signing_key,
+                                        speed_min_m_s=ctx.limits.speed_min_m_s, speed_max_m_s=ctx.limits.speed_max_m_s))
     try:
         bridge.start()
     except BaseException:

@@ -67,6 +67,41 @@ def _count(values: tuple[Any, ...], what: str, n: int) -> tuple[Any, ...]:
     return values
 
 
+def vehicle_key(path: str | None) -> Any:
+    """The simulated vehicles' signing key from `path` (None: no signing); a bad file is one line."""
+    from cloverleaf.protocol.mavlink.signing import SigningKeyError, load_key
+    from cloverleaf.sim.ardupilot.signing import VehicleKey
+
+    if not path:
+        return None
+    try:
+        return VehicleKey(load_key(path), path)
+    except SigningKeyError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def check_key(path: str | None) -> str | None:
+    """`path` if it holds a usable signing key (a bad one is one line before anything starts)."""
+    from cloverleaf.protocol.mavlink.signing import SigningKeyError, load_key
+
+    try:
+        if path:
+            load_key(path)
+    except SigningKeyError as exc:
+        raise ScenarioError(str(exc)) from None
+    return path or None
+
+
+def source_sysid(s: TargetSettings, target_index: int, n_vehicles: int) -> int:
+    """The target source's own system id: given, or 200 + the target's place; never 255
+    (the ground station's), the tracked system's or a vehicle's default (1..n)."""
+    own = s.own_sysid if s.own_sysid is not None else 200 + target_index
+    if not 1 <= own <= 254 or own == s.sysid or own <= n_vehicles:
+        raise ScenarioError(f"--own-sysid {own}: must be 1..254 and neither the tracked system ({s.sysid}) nor a "
+                            f"vehicle's (1..{n_vehicles})")
+    return own
+
+
 def run_sim(s: SimSettings) -> int:
     from cloverleaf.child_events import Reporter
     from cloverleaf.processes import serve_sim
@@ -84,13 +119,14 @@ def run_sim(s: SimSettings) -> int:
     ports = s.mavlink_ports or (tuple(14560 + i for i in range(1, n + 1)) if s.link == "mavlink" else ())
     start = mission_start(s.mission_start, scenario, default_now=True)
     assert start is not None
+    key = vehicle_key(s.signing_key)
     fleet = FleetOptions(host=s.mavlink_host, ports=ports, roll_tau_s=s.roll_tau_s, stamping=s.stamping,
-                         boot_s=_count(s.boot_s, "--boot-s", n), start_unix_s=start)
+                         boot_s=_count(s.boot_s, "--boot-s", n), start_unix_s=start, signing_key=key)
     f = s.fixes
     fixes = FixOptions(source=f.target_fixes, noise_m=f.fix_noise_m, rate_hz=f.fix_rate_hz, dropout=f.fix_dropout,
                        outages=f.fix_outages, rover_ports=_count(f.rover_ports, "--rover-ports", len(scenario.targets)),
                        rover=RoverOptions(host=s.mavlink_host, rate_hz=f.fix_rate_hz or 1.0,
-                                          noise_m=f.fix_noise_m or 5.0, start_unix_s=start))
+                                          noise_m=f.fix_noise_m or 5.0, start_unix_s=start, signing_key=key))
     cfg = SimConfig(mission=mesh.mission, clock=s.clock, speed=s.speed, scheme=scenario.planner.scheme,
                     consensus_rounds=scenario.planner.consensus_rounds, plan_timeout_s=s.plan_timeout_s,
                     ready_timeout_s=s.ready_timeout_s, wait_for_agents=not s.no_agents,
@@ -119,11 +155,13 @@ def run_agent(s: AgentSettings) -> int:
     ps = scenario.planner
     team = tuple(v.id for v in scenario.vehicles)
     sysid = s.sysid if s.sysid is not None else team.index(s.vehicle_id) + 1
+    key_file = check_key(s.signing_key)
 
     def link_ctx(transport: Transport) -> LinkContext:
         return LinkContext.for_vehicle(scenario, s.vehicle_id, Keys(mesh.mission), transport, s.mavlink,
                                        mission_start_unix_s=mission_start(s.mission_start, scenario), sysid=sysid,
-                                       engage=s.engage, time_source=s.time_source, tlog=s.tlog)
+                                       engage=s.engage, time_source=s.time_source, tlog=s.tlog,
+                                       signing_key=key_file)
 
     cfg = AgentConfig(vehicle_id=s.vehicle_id, mission=mesh.mission, team=team,
                       planner=scenario.planner_config(s.vehicle_id), replan_s=ps.replan_s, scheme=ps.scheme,
@@ -153,7 +191,9 @@ def run_target(s: TargetSettings) -> int:
                        home_lon_deg=scenario.home_lon_deg,
                        mission_start_unix_s=mission_start(s.mission_start, scenario), connection=s.mavlink,
                        sysid=s.sysid, component=s.component, message=s.message, time_source=s.time_source,
-                       tlog=s.tlog, file=s.file, follow=s.follow, sigma_m=s.sigma_m)
+                       tlog=s.tlog, file=s.file, follow=s.follow, sigma_m=s.sigma_m,
+                       own_sysid=source_sysid(s, ids.index(target), len(scenario.vehicles)),
+                       signing_key=check_key(s.signing_key))
     return serve_target(cfg, mesh)
 
 

@@ -53,6 +53,8 @@ def agent_at(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"expected AGENT@SECONDS, got {text!r}") from None
 
 
+SIGNING_HELP = ("MAVLink 2 signing with the key in FILE (64 hex digits, or 'passphrase:TEXT' as MAVProxy's "
+                "`signing setup TEXT`; mode 0600): sign everything sent, take only what is signed with it")
 CLOCK_HELP = ("lockstep: the simulator waits for each cycle's plans (reproducible); "
               "realtime: wall clock x --speed, plans take effect when they arrive")
 START_HELP = ("the mission's start, the team's one time base: unix seconds or ISO 8601 "
@@ -136,6 +138,9 @@ class SimSettings:
                             help="telemetry time stamps: one per step, or each message when sent, as ArduPlane does")
     boot_s: tuple[float, ...] = setting((), parse=floats, metavar="S1,S2,...",
                                         help="each autopilot's uptime at mission start")
+    signing_key: str | None = setting(None, metavar="FILE",
+                                      help="--link mavlink: every simulated autopilot (and rover) signs and "
+                                           "enforces signing as ArduPilot does, with the key in FILE")
     mission_start: str | None = setting(None, metavar="UTC", help=START_HELP)
     fixes: FixSettings = field(default_factory=FixSettings)
     join: tuple[tuple[str, float], ...] = setting((), repeat=True, parse=agent_at, metavar="AGENT@S",
@@ -177,6 +182,7 @@ class AgentSettings:
                                     "(NTP/chrony/PTP)")
     tlog: str | None = setting(None, metavar="FILE", help="--mavlink: write every MAVLink message in and out to "
                                                           "FILE (.tlog)")
+    signing_key: str | None = setting(None, metavar="FILE", help=f"--mavlink: {SIGNING_HELP}")
     mission_start: str | None = setting(None, metavar="UTC", help=START_HELP)
     mesh: MeshSettings = field(default_factory=MeshSettings)
 
@@ -199,6 +205,10 @@ class TargetSettings:
                            help="--mavlink: the message that carries the fix")
     time_source: str = setting("gps", choices=TIME_SOURCES, help="--mavlink: where UTC comes from")
     tlog: str | None = setting(None, metavar="FILE", help="--mavlink: write every MAVLink message to FILE (.tlog)")
+    own_sysid: int | None = setting(None, metavar="N",
+                                    help="--mavlink: the system id this source announces itself with (default: "
+                                         "200 + the target's place in the scenario; never 255 nor the tracked one)")
+    signing_key: str | None = setting(None, metavar="FILE", help=f"--mavlink: {SIGNING_HELP}")
     follow: str = setting("ticks", choices=("ticks", "utc"),
                           help="--file: replay against the simulator's lockstep ticks, or against UTC")
     sigma_m: float = setting(5.0, flag="--sigma", metavar="M", help="the fixes' position uncertainty")

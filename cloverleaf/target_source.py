@@ -48,8 +48,10 @@ class SourceConfig:
     home_lon_deg: float
     mission_start_unix_s: float | None = None
     connection: str | None = None  # mavlink
-    sysid: int = 10
+    sysid: int = 10  # the tracked system's
     component: int = 1
+    own_sysid: int = 200  # what this source announces itself as: never 255 (a GCS's) nor the tracked system's
+    signing_key: str | None = None
     message: str = "GLOBAL_POSITION_INT"
     time_source: str = "gps"
     tlog: str | None = None
@@ -100,12 +102,13 @@ class TargetSource:
         if cfg.message not in MESSAGES:
             raise ValueError(f"target message must be one of {MESSAGES}, got {cfg.message!r}")
         assert cfg.connection
-        mav = MavConnection(cfg.connection, cfg.sysid, (cfg.sysid, cfg.component), cfg.tlog)
+        mav = MavConnection(cfg.connection, cfg.own_sysid, (cfg.sysid, cfg.component), cfg.tlog, cfg.signing_key)
         boot = BootClock()
         try:
             hb = mav.wait_heartbeat(time.monotonic() + 30.0, other=lambda m: self._on_mavlink(m, boot))
             if hb is None:
-                raise TimeoutError(f"no heartbeat from system {cfg.sysid} on {cfg.connection} within 30 s")
+                raise TimeoutError(f"no heartbeat from system {cfg.sysid} on {cfg.connection} within 30 s "
+                                   f"{mav.signing_problem()}".strip())
             log.info("%s: tracking system %d on %s (%s)", self.sender, cfg.sysid, cfg.connection, cfg.message)
             last_beat = 0.0
             while not done():

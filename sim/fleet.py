@@ -17,6 +17,7 @@ import numpy as np
 
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.sim.ardupilot.signing import VehicleKey
 from cloverleaf.sim.truth.inner_loop import Setpoints
 from cloverleaf.sim.truth.world import ControlFn, World, plan_setpoints
 
@@ -30,6 +31,7 @@ class FleetOptions:
     stamping: str = "lockstep"  # how the simulated autopilots stamp telemetry (sim.ardupilot.telemetry)
     boot_s: tuple[float, ...] = ()  # each autopilot's uptime at mission start (empty: all 0)
     start_unix_s: float = 0.0  # GPS time (UTC) at mission start, for SYSTEM_TIME
+    signing_key: VehicleKey | None = None  # every simulated autopilot signs and enforces signing with it
 
 
 class Fleet(Protocol):

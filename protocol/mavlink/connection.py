@@ -4,12 +4,16 @@ Opens any pymavlink connection string (a failure is one `LinkError` line), annou
 itself as an onboard computer (MAV_TYPE_ONBOARD_CONTROLLER, component 191, with the
 vehicle's own system id), tells the configured vehicle's messages from everyone else's,
 writes every message in and out to a .tlog if asked, and names modes, commands and
-results from pymavlink's tables for the logs.
+results from pymavlink's tables for the logs. With a signing key (`protocol.mavlink.signing`)
+it signs what it sends and takes from others only what is signed with that key (and a
+radio's own RADIO_STATUS, as ArduPilot does); without one it notices a peer that signs,
+whose commands from us it would ignore.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -17,8 +21,17 @@ from typing import Any
 
 from pymavlink import mavutil
 
+from cloverleaf.protocol.mavlink.signing import (
+    UNSIGNED_ACCEPTED,
+    SignedClock,
+    TimestampMark,
+    frame_source,
+    is_signed,
+    load_key,
+)
 from cloverleaf.protocol.mavlink.tlog import Tlog
 
+log = logging.getLogger(__name__)
 M = mavutil.mavlink
 ONBOARD_COMPONENT = M.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 
@@ -35,8 +48,10 @@ class LinkError(OSError):
 class MavConnection:
     """`peer` is the (system, component) whose messages count; the rest are `foreign`."""
 
-    def __init__(self, connection: str, sysid: int, peer: tuple[int, int], tlog: str | None = None) -> None:
+    def __init__(self, connection: str, sysid: int, peer: tuple[int, int], tlog: str | None = None,
+                 signing_key: str | None = None) -> None:
         self.connection, self.peer = connection, peer
+        key = load_key(signing_key) if signing_key else None  # SigningKeyError: one line, before opening
         try:
             self.conn = mavutil.mavlink_connection(connection, source_system=sysid, source_component=ONBOARD_COMPONENT,
                                                    dialect="ardupilotmega", autoreconnect=True)
@@ -48,12 +63,24 @@ class MavConnection:
             self.conn.mav.set_send_callback(lambda msg: log_file.write(msg.get_msgbuf()))
         self._lock = threading.Lock()
         self.foreign = 0
+        self.signing: SignedClock | None = None
+        self.peer_signs = False  # seen a signed message from the peer (without a key: our commands are ignored)
+        self.refused = 0  # the peer's messages refused: unsigned, or signed with another key
+        self.refused_signed = False  # the last refused one was signed (another key, or a replay)
+        if key is not None and signing_key:
+            mark = TimestampMark.beside(signing_key)
+            self.signing = SignedClock(mark)
+            self.conn.setup_signing(key, sign_outgoing=True, link_id=0, initial_timestamp=mark.start(),
+                                    allow_unsigned_callback=lambda _mav, msg_id: msg_id in UNSIGNED_ACCEPTED)
 
     def send(self, fn: str, *args: object) -> None:
         with self._lock:
             getattr(self.conn.mav, fn)(*args)
 
     def beat(self) -> None:
+        if self.signing is not None:  # about once a second: keep the signing clock up with ours
+            with self._lock:
+                self.conn.mav.signing.timestamp = self.signing.keep_up(self.conn.mav.signing.timestamp)
         self.send("heartbeat_send", M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
 
     def command_long(self, cmd: int, p1: float = 0, p2: float = 0, p3: float = 0) -> None:
@@ -64,9 +91,42 @@ class MavConnection:
 
     def recv(self, timeout_s: float) -> Any | None:
         msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
-        if msg is not None and self.tlog is not None and msg.get_type() != "BAD_DATA":
+        if msg is None:
+            return None
+        if msg.get_type() == "BAD_DATA":
+            self._refused(msg)
+            return msg
+        if self.tlog is not None:
             self.tlog.write(msg.get_msgbuf())
+        if not self.peer_signs and self.ours(msg) and is_signed(msg.get_msgbuf()):
+            self.peer_signs = True
+            if self.signing is None:
+                log.error("%s: %s", self.connection, self.signing_problem())
         return msg
+
+    def _refused(self, msg: Any) -> None:
+        """A frame pymavlink refused: count the peer's that failed the signature check."""
+        if self.signing is None or "signature" not in str(getattr(msg, "reason", "")):
+            return
+        raw = bytes(getattr(msg, "data", b""))
+        if frame_source(raw) != self.peer:
+            return
+        self.refused += 1
+        self.refused_signed = is_signed(raw)
+        if self.refused == 1:
+            log.error("%s: %s", self.connection, self.signing_problem())
+
+    def signing_problem(self) -> str:
+        """Why the peer and we cannot talk, as far as signing goes ("" if nothing is wrong)."""
+        who = f"system {self.peer[0]} component {self.peer[1]}"
+        if self.signing is None and self.peer_signs:
+            return (f"{who} signs its messages and this link has no signing key (--signing-key): "
+                    "it ignores our commands")
+        if self.signing is not None and self.refused and not self.peer_signs:
+            how = "signs with another key" if self.refused_signed else "does not sign"
+            return (f"{who} {how}: {self.refused} of its messages refused (load our key into it: "
+                    "docs/mavlink.md, signing)")
+        return ""
 
     def wait_heartbeat(self, deadline: float, mode: int | None = None,
                        other: Callable[[Any], None] | None = None) -> Any | None:
@@ -89,6 +149,8 @@ class MavConnection:
         return None
 
     def close(self) -> None:
+        if self.signing is not None:
+            self.signing.keep_up(self.conn.mav.signing.timestamp, force=True)
         with contextlib.suppress(Exception):
             self.conn.close()
         if self.tlog is not None:

@@ -27,6 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from cloverleaf.sim.ardupilot.autopilot import Autopilot
 from cloverleaf.sim.ardupilot.commands import CommandHandling
 from cloverleaf.sim.ardupilot.services import ServiceHandling
+from cloverleaf.sim.ardupilot.signing import VehicleKey, VehicleSigning
 from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding, heartbeat_key
 
 log = logging.getLogger(__name__)
@@ -70,6 +71,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
     stamping: Stamping = field(default_factory=Stamping)
     counters: EndpointCounters = field(default_factory=EndpointCounters)
     events: EndpointLog = field(default_factory=EndpointLog)
+    signing_key: VehicleKey | None = None  # MAVLink 2 signing enforced, as ArduPilot does (sim.ardupilot.signing)
 
     def __post_init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -83,6 +85,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         self.port = self.sock.getsockname()[1]
         self.mav = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
         self.mav.robust_parsing = True
+        self.signing = VehicleSigning(self.vehicle_id, self.mav, self.signing_key)
         self.rng = np.random.default_rng(self.sysid)
         self.peers: dict[tuple[str, int], float] = {}
         self.intervals_s = dict(DEFAULT_INTERVALS_S)
@@ -193,6 +196,9 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         kind = msg.get_type()
         if kind == "BAD_DATA":
             self.counters.bad_data += 1
+            return
+        # the simulated autopilot is armed throughout unless it models disarming
+        if self.signing.intercept(msg, getattr(self.autopilot, "armed", True), lambda t: self._statustext(t, addr)):
             return
         if kind == "HEARTBEAT":
             self.events.heartbeats[heartbeat_key(msg)] += 1

@@ -46,7 +46,7 @@ class MavlinkFleet:
                 stamping = Stamping(kind=options.stamping, boot_s=options.boot_s[i] if options.boot_s else 0.0,
                                     start_unix_s=options.start_unix_s)
                 self.endpoints[v.id] = MavlinkEndpoint(v.id, i + 1, self.autopilots[v.id], home, options.host, port,
-                                                       stamping)
+                                                       stamping, signing_key=options.signing_key)
         except OSError:
             self.close()
             raise
@@ -114,7 +114,7 @@ class MavlinkFleet:
                 ep.beat()
 
     def counters(self) -> dict[str, dict[str, int]]:
-        return {vid: {**vars(ep.counters), "bank_clips": ep.autopilot.bank_clips,
+        return {vid: {**vars(ep.counters), **vars(ep.signing.counters), "bank_clips": ep.autopilot.bank_clips,
                       "bank_rate_clips": ep.autopilot.bank_rate_clips} for vid, ep in self.endpoints.items()}
 
     def events(self) -> dict[str, Any]:

@@ -5,6 +5,8 @@ autopilot or a tracker would: HEARTBEAT (MAV_TYPE_GROUND_ROVER) and SYSTEM_TIME 
 and GLOBAL_POSITION_INT at `rate_hz`, position with `noise_m` of Gaussian error and
 velocity with `vel_noise_m_s`, each message stamped when it goes out by its own boot
 clock. It answers nothing: a target source only listens (`cloverleaf target --mavlink`).
+With a signing key it signs what it sends and counts only signed heartbeats, as an
+ArduPilot rover would (`sim.ardupilot.signing`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from cloverleaf.protocol.mavlink.units import m_s_to_cm_s, m_to_mm, ned_to_global_e7
+from cloverleaf.sim.ardupilot.signing import VehicleKey, VehicleSigning
 from cloverleaf.sim.ardupilot.telemetry import heartbeat_key
 
 log = logging.getLogger(__name__)
@@ -37,6 +40,7 @@ class RoverOptions:
     boot_s: float = 300.0  # its uptime at mission start
     start_unix_s: float = 0.0  # GPS time at mission start
     seed: int = 7
+    signing_key: VehicleKey | None = None
 
 
 class MavlinkRover:
@@ -52,6 +56,7 @@ class MavlinkRover:
         self.port = self.sock.getsockname()[1]
         self.mav = M.MAVLink(None, srcSystem=options.sysid, srcComponent=1)
         self.mav.robust_parsing = True
+        self.signing = VehicleSigning("rover", self.mav, options.signing_key)
         self.rng = np.random.default_rng(options.seed)
         self.peers: set[tuple[str, int]] = set()
         self.heartbeats: Counter[str] = Counter()
@@ -85,7 +90,7 @@ class MavlinkRover:
             self.peers.add(addr)
             try:
                 for msg in self.mav.parse_buffer(data) or []:
-                    if msg.get_type() == "HEARTBEAT":
+                    if msg.get_type() == "HEARTBEAT" and self.signing.admit(msg):
                         self.heartbeats[heartbeat_key(msg)] += 1
             except Exception:  # garbage: ignored, the rover only streams
                 continue
@@ -95,6 +100,7 @@ class MavlinkRover:
         self.poll()
         if not self.peers:
             return
+        self.signing.keep_up()
         jitter = float(self.rng.uniform(0.0, 0.01))
         boot_ms = round((t_s + jitter + self.o.boot_s) * 1000) & 0xFFFFFFFF
         if t_s + 1e-9 >= self.next_beat_s:
