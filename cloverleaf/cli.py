@@ -118,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="field rehearsal (implies --link mavlink): autopilots stamp telemetry as ArduPlane does, "
                              "booted 40 s apart; the target rides a MAVLink rover read by a `cloverleaf target` "
                              "process; mission time from UTC")
+    launch.add_argument("--signing", action="store_true",
+                        help="with --link mavlink or --field: MAVLink 2 signing; a fresh key (WORKDIR/signing.key, "
+                             "mode 0600) for every simulated autopilot, bridge and target source")
     launch.add_argument("--target-file", metavar="TRACK",
                         help="target fixes from a track file (CSV or GeoJSON), replayed by a `cloverleaf target "
                              "--file` process; the simulator publishes none")

@@ -26,6 +26,7 @@ from cloverleaf.process_settings import (
     ViewerSettings,
     ViewSettings,
 )
+from cloverleaf.protocol.mavlink.signing import write_new_key
 from cloverleaf.view_launch import viewer_settings
 
 
@@ -66,6 +67,7 @@ class LaunchConfig:
     view: ViewSettings = field(default_factory=ViewSettings)  # a `cloverleaf view` process (Foxglove, MCAP)
     target_file: str | None = None  # fixes from `cloverleaf target --file` instead of the simulator
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
+    signing: bool = False  # MAVLink 2 signing: a fresh key in the work directory for the sim and every bridge
 
 
 ProcessSettings = SimSettings | AgentSettings | TargetSettings | ViewerSettings
@@ -120,6 +122,8 @@ def _child(name: str, command: str, settings: ProcessSettings, workdir: Path) ->
 def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: str | None = None) -> MissionPlan:
     """The mission `cfg` describes for `scenario` (validated, under its final scheme):
     free ports and the time base are chosen here, once."""
+    if cfg.signing and not (cfg.link == "mavlink" or cfg.field):
+        raise ScenarioError("--signing signs MAVLink: it needs --link mavlink (or --field)")
     ids = [v.id for v in scenario.vehicles]
     scheme = scenario.planner.scheme
     endpoint = f"{'tls' if cfg.tls_dir else 'tcp'}/127.0.0.1:{free_port()}"
@@ -129,6 +133,9 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
     record_file = Path(record_path) if record_path else workdir / "record.json"
     late = {f.agent: f.t_s for f in cfg.faults if f.kind == "join"}
     mavlink = cfg.link == "mavlink" or cfg.field
+    key_file = str(workdir / "signing.key") if cfg.signing else None
+    if key_file:
+        write_new_key(key_file)  # mode 0600, in the launch's own (0700) work directory
     udp_ports = [free_port(socket.SOCK_DGRAM) for _ in scenario.vehicles] if mavlink else []
     start = float(int(time.time()))  # the team's one time base, set once here for every process
     start_text = f"{start:.0f}"
@@ -136,6 +143,7 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
     sim = SimSettings(scenario=cfg.scenario, clock=cfg.clock, scheme=scheme, speed=cfg.speed,
                       run_record=str(record_file), events=True, event_log=str(logs / "sim.jsonl"),
                       join=tuple(sorted(late.items())), mavlink_ports=tuple(udp_ports), mission_start=start_text,
+                      signing_key=key_file,
                       mesh=MeshSettings(mission=mission, listen=(endpoint,), tls=cfg.tls_dir))
     if cfg.field:  # autopilots powered up 40 s apart, stamping as ArduPlane does; the target on a rover
         sim = replace(sim, stamping="ardupilot", fixes=FixSettings(target_fixes="rover", rover_ports=(rover_port,)),
@@ -146,13 +154,14 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
     agents = []
     for i, vid in enumerate(ids):
         link: dict[str, Any] = ({"mavlink": f"udpout:127.0.0.1:{udp_ports[i]}", "engage": True,
-                                 "tlog": str(logs / f"{vid}.tlog")} if udp_ports else {})
+                                 "tlog": str(logs / f"{vid}.tlog"), "signing_key": key_file} if udp_ports else {})
         agents.append(_child(vid, "agent", AgentSettings(
             vehicle_id=vid, scenario=cfg.scenario, clock=cfg.clock, scheme=scheme, mission_start=start_text,
             event_log=str(logs / f"{vid}.jsonl"), faults=cfg.plan_faults, mesh=mesh, **link), workdir))
     target = None
     if cfg.field or cfg.target_file:  # the target source: the rover over MAVLink, or a track file
-        source: dict[str, Any] = ({"mavlink": f"udpout:127.0.0.1:{rover_port}", "sysid": 10} if cfg.field else
+        source: dict[str, Any] = ({"mavlink": f"udpout:127.0.0.1:{rover_port}", "sysid": 10,
+                                   "signing_key": key_file} if cfg.field else
                                   {"file": cfg.target_file, "follow": "ticks" if cfg.clock == "lockstep" else "utc"})
         target = _child("target", "target", TargetSettings(scenario=cfg.scenario, mission_start=start_text, mesh=mesh,
                                                           **source), workdir)

@@ -22,6 +22,7 @@ from typing import Any
 from pymavlink import mavutil
 
 from cloverleaf.protocol.mavlink.signing import (
+    STX_V2,
     UNSIGNED_ACCEPTED,
     SignedClock,
     TimestampMark,
@@ -68,6 +69,9 @@ class MavConnection:
         self.refused = 0  # the peer's messages refused: unsigned, or signed with another key
         self.refused_signed = False  # the last refused one was signed (another key, or a replay)
         if key is not None and signing_key:
+            # mavutil speaks MAVLink 1 until a MAVLink 2 frame arrives, then swaps in a new parser
+            # that has lost the signing set-up: switch first (MAVLink 1 cannot be signed)
+            self.conn.auto_mavlink_version(bytes([STX_V2]))
             mark = TimestampMark.beside(signing_key)
             self.signing = SignedClock(mark)
             self.conn.setup_signing(key, sign_outgoing=True, link_id=0, initial_timestamp=mark.start(),
