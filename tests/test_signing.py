@@ -91,7 +91,7 @@ def test_a_key_file_is_64_hex_digits_or_a_passphrase_as_mavproxy_and_mission_pla
     write_new_key(f)
     assert os.stat(f).st_mode & 0o777 == 0o600 and len(load_key(f)) == 32
     os.chmod(f, 0o644)
-    with pytest.raises(SigningKeyError, match="readable by others .*chmod 600"):
+    with pytest.raises(SigningKeyError, match=r"readable by others .*chmod 600"):
         load_key(f)
     with pytest.raises(SigningKeyError, match="No such file"):
         load_key(tmp_path / "missing")
@@ -211,7 +211,7 @@ def test_a_signing_bridge_says_when_its_autopilot_does_not_sign(scenario_dir, ke
     vehicle = Vehicle(scenario_dir)
     bridge = make_bridge(vehicle, signing_key=str(key_file), heartbeat_timeout_s=3.0)
     try:
-        with pytest.raises(TimeoutError, match="does not sign: .* messages refused"):
+        with pytest.raises(TimeoutError, match=r"does not sign: .* messages refused"):
             bridge.start()
     finally:
         bridge.close()
