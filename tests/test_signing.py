@@ -260,3 +260,32 @@ def test_the_target_source_system_id_is_never_the_ground_stations_nor_a_vehicles
     for own, tracked in ((255, 10), (10, 10), (2, 10), (0, 10)):
         with pytest.raises(ScenarioError, match="--own-sysid"):
             source_sysid(TargetSettings(sysid=tracked, own_sysid=own), 0, 2)
+
+
+def test_a_bridge_and_a_vehicle_with_different_keys_say_so(scenario_dir, key_file, tmp_path):
+    other = tmp_path / "other.key"
+    write_new_key(other)
+    vehicle = Vehicle(scenario_dir, signing_key=VehicleKey(load_key(other), str(other)))
+    bridge = make_bridge(vehicle, signing_key=str(key_file), heartbeat_timeout_s=3.0)
+    try:
+        with pytest.raises(TimeoutError, match="signs with another key"):
+            bridge.start()
+        assert vehicle.ep.signing.counters.bad_signature > 0 and vehicle.ep.events.commands == []
+    finally:
+        bridge.close()
+        vehicle.close()
+
+
+def test_a_key_file_others_may_read_stops_the_agent_with_one_line(scenario_dir, tmp_path):
+    import subprocess
+    import sys
+
+    key = tmp_path / "uav1.key"
+    write_new_key(key)
+    os.chmod(key, 0o640)
+    proc = subprocess.run([sys.executable, "-m", "cloverleaf.cli", "agent", "--id", "uav1",
+                           str(scenario_dir / "case4.toml"), "--mavlink", "udpout:127.0.0.1:9",
+                           "--signing-key", str(key), "--mission-start", "1797000000"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "chmod 600" in proc.stderr

@@ -122,6 +122,8 @@ class MavConnection:
 
     def signing_problem(self) -> str:
         """Why the peer and we cannot talk, as far as signing goes ("" if nothing is wrong)."""
+        if not (self.peer_signs or self.refused):
+            return ""
         who = f"system {self.peer[0]} component {self.peer[1]}"
         if self.signing is None and self.peer_signs:
             return (f"{who} signs its messages and this link has no signing key (--signing-key): "
