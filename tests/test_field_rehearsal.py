@@ -46,7 +46,7 @@ def test_field_rehearsal_still_and_moving_target_and_the_wire(scenario_dir, tmp_
         beats.update(ev["heartbeats"])
         assert [m for _t, m, _who in ev["modes"]] == ["GUIDED"]  # --engage, once
     assert beats and all(k.endswith("/191/MAV_TYPE_ONBOARD_CONTROLLER") for k in beats), beats
-    assert {k.split("/")[0] for k in beats} == {"1", "2", "10"}
+    assert {k.split("/")[0] for k in beats} == {"1", "2", "200"}  # the target source as itself, not the rover (10)
     assert not any(k.startswith("255/") or "GCS" in k for k in beats)
     assert (tmp_path / "logs-case4" / "uav1.tlog").stat().st_size > 10_000  # each agent's link, as a .tlog
     moving, _rec, _out, _ = launch(scenario_dir, tmp_path, "case4_target_north", "--field")
