@@ -3,6 +3,8 @@ holding the wrong key trying to take uav1 meanwhile (real processes, real UDP)."
 
 import json
 import os
+import select
+import socket
 import subprocess
 import sys
 import threading
@@ -11,6 +13,8 @@ import time
 import pytest
 from _procs import Marked
 from pymavlink import mavutil
+
+from cloverleaf.protocol.mavlink.signing import parse_key
 
 pytestmark = pytest.mark.slow
 
@@ -63,3 +67,59 @@ def test_a_signed_mavlink_launch_flies_and_a_wrong_key_changes_nothing(scenario_
     assert sent[0] >= 5 and mav["uav1"]["bad_signature"] >= 10  # its heartbeats and commands, all ignored
     assert [(m, who) for _t, m, who in out["mesh"]["vehicle_modes"]["uav1"]["modes"]] == [("GUIDED", "1/191")]
     assert "no signing key" not in proc.stderr and "does not sign" not in proc.stderr  # no bridge had trouble
+
+
+def mavproxy_mode(exe, port, passphrase, cwd, wait_s):
+    """MAVProxy keyed with `passphrase` (`signing key`) asks for LOITER; its output."""
+    proc = subprocess.Popen([exe, f"--master=udpout:127.0.0.1:{port}", "--non-interactive",
+                             "--default-modules=mode,signing", f"--cmd=signing key {passphrase}; mode loiter"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    seen = ""
+    deadline = time.monotonic() + wait_s
+    try:
+        while time.monotonic() < deadline and "DO_SET_MODE: ACCEPTED" not in seen:
+            ready = select.select([proc.stdout], [], [], 0.5)[0]
+            line = proc.stdout.readline() if ready else ""
+            if ready and not line:
+                break
+            seen += line
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    return seen
+
+
+def test_mavproxy_with_the_passphrase_commands_a_signing_vehicle_and_with_another_does_not(scenario_dir, tmp_path):
+    """A key file `passphrase:TEXT` is the key MAVProxy's `signing key TEXT` signs with."""
+    import shutil
+
+    exe = shutil.which("mavproxy.py") or os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
+    if not os.path.exists(exe):
+        pytest.skip("MAVProxy is not installed")
+    from cloverleaf.launch import free_port
+
+    key = tmp_path / "fleet.key"
+    key.write_text("passphrase:correct-horse\n")
+    key.chmod(0o600)
+    port = free_port(socket.SOCK_DGRAM)
+    sim = subprocess.Popen([*CLI, "sim", str(scenario_dir / "case2.toml"), "--mavlink-ports", str(port),
+                            "--no-agents", "--clock", "realtime", "--signing-key", str(key),
+                            "--listen", f"tcp/127.0.0.1:{free_port()}"], stdout=subprocess.PIPE, text=True)
+    try:
+        while "ready" not in sim.stdout.readline():
+            pass
+        wrong = mavproxy_mode(exe, port, "battery-staple", tmp_path, 12)
+        assert "DO_SET_MODE: ACCEPTED" not in wrong
+        watch = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=251)
+        watch.auto_mavlink_version(b"\xfd")
+        watch.setup_signing(parse_key(key.read_text()), sign_outgoing=True)
+        watch.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        hb = watch.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        assert hb is not None and hb.custom_mode != 12  # still not LOITER
+        watch.close()
+        right = mavproxy_mode(exe, port, "correct-horse", tmp_path, 30)
+        assert "DO_SET_MODE: ACCEPTED" in right, right[-2000:]
+    finally:
+        sim.terminate()
+        sim.wait(timeout=10)
