@@ -79,6 +79,10 @@ def _vehicle_lines(mesh: dict[str, Any]) -> list[str]:
         modes = ev.get("modes", [])
         if len(modes) > 1:
             out.append(f"  {vid} modes: " + ", ".join(f"{m} at {t:.1f} s (by {who})" for t, m, who in modes))
+    for vid, c in mesh.get("mavlink", {}).items():  # what a signing autopilot ignored (sim.ardupilot.signing)
+        if any(c.get(k, 0) for k in ("unsigned", "bad_signature", "replayed")):
+            out.append(f"  {vid} signing: ignored {c.get('unsigned', 0)} unsigned, {c.get('bad_signature', 0)} "
+                       f"badly signed, {c.get('replayed', 0)} replayed")
     states = [(t, a, st) for t, a, st in mesh.get("agent_states", []) if st in ("released", "planning")]
     released = {a for _, a, st in states if st == "released"}
     for a in sorted(released):

@@ -66,6 +66,7 @@ def test_a_signed_mavlink_launch_flies_and_a_wrong_key_changes_nothing(scenario_
     assert mav["uav2"]["bad_signature"] == 0
     assert sent[0] >= 5 and mav["uav1"]["bad_signature"] >= 10  # its heartbeats and commands, all ignored
     assert [(m, who) for _t, m, who in out["mesh"]["vehicle_modes"]["uav1"]["modes"]] == [("GUIDED", "1/191")]
+    assert "uav1 signing: ignored 0 unsigned" in proc.stdout + proc.stderr and "uav2 signing" not in proc.stdout
     assert "no signing key" not in proc.stderr and "does not sign" not in proc.stderr  # no bridge had trouble
 
 
