@@ -203,6 +203,9 @@ def test_an_unsigned_bridge_is_refused_by_a_signing_vehicle_and_says_why(signing
         why = "signs its messages and this link has no signing key (--signing-key)"
         assert not health.engaged and why in health.note
         assert any(why in r.getMessage() for r in caplog.records)
+        ep = signing_vehicle.ep  # signing removed on the bench (disarmed): the bridge counts again
+        ep.signing.setup(ep.mav.setup_signing_encode(1, 1, [0] * 32, 0), armed=False, say=lambda _t: None)
+        assert wait(lambda: bridge.mav.signing_problem() == "")
     finally:
         bridge.close()
 

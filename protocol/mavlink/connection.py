@@ -65,7 +65,7 @@ class MavConnection:
         self._lock = threading.Lock()
         self.foreign = 0
         self.signing: SignedClock | None = None
-        self.peer_signs = False  # seen a signed message from the peer (without a key: our commands are ignored)
+        self.peer_signs = False  # the peer's last message was signed (without a key: our commands are ignored)
         self.refused = 0  # the peer's messages refused: unsigned, or signed with another key
         self.refused_signed = False  # the last refused one was signed (another key, or a replay)
         if key is not None and signing_key:
@@ -102,10 +102,11 @@ class MavConnection:
             return msg
         if self.tlog is not None:
             self.tlog.write(msg.get_msgbuf())
-        if not self.peer_signs and self.ours(msg) and is_signed(msg.get_msgbuf()):
-            self.peer_signs = True
+        if self.ours(msg) and is_signed(msg.get_msgbuf()) != self.peer_signs:  # signing turned on or off
+            self.peer_signs = not self.peer_signs
             if self.signing is None:
-                log.error("%s: %s", self.connection, self.signing_problem())
+                log.log(logging.ERROR if self.peer_signs else logging.WARNING, "%s: %s", self.connection,
+                        self.signing_problem() or f"system {self.peer[0]} no longer signs: our commands count again")
         return msg
 
     def _refused(self, msg: Any) -> None:
