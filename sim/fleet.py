@@ -17,6 +17,7 @@ import numpy as np
 
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario
+from cloverleaf.sim.ardupilot.signing import VehicleKey
 from cloverleaf.sim.truth.inner_loop import Setpoints
 from cloverleaf.sim.truth.world import ControlFn, World, plan_setpoints
 
@@ -31,6 +32,7 @@ class FleetOptions:
     boot_s: tuple[float, ...] = ()  # each autopilot's uptime at mission start (empty: all 0)
     start_unix_s: float = 0.0  # GPS time (UTC) at mission start, for SYSTEM_TIME
     reboots: tuple[tuple[str, float, float], ...] = ()  # (vehicle, mission s, GPS time gone s): autopilot reboots
+    signing_key: VehicleKey | None = None  # every simulated autopilot signs and enforces signing with it
 
 
 class Fleet(Protocol):
