@@ -28,6 +28,7 @@ from cloverleaf.process_settings import (
     ViewSettings,
     window,
 )
+from cloverleaf.protocol.mesh_wait import EXIT_UNREACHABLE, MeshUnreachable
 from cloverleaf.view_command import add_view_parser
 
 log = logging.getLogger("cloverleaf")
@@ -184,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     router.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
     router.add_argument("--zenoh-config", metavar="FILE")
     router.add_argument("--tls", metavar="DIR", help="mutual TLS and per-agent access rules (cloverleaf certs)")
+    router.add_argument("--connect-timeout", type=float, metavar="S",
+                        help="longest wait for its listen addresses at start (default 0: one attempt; inf: forever)")
     router.set_defaults(func="cmd_router")
     return parser
 
@@ -211,6 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, MissingExtra) as exc:
         print(f"cloverleaf: {exc}", file=sys.stderr)
         return 2
+    except MeshUnreachable as exc:  # waited --connect-timeout for the network (protocol/mesh_wait.py)
+        print(f"cloverleaf: {exc}", file=sys.stderr)
+        return EXIT_UNREACHABLE
     except KeyboardInterrupt:
         print("cloverleaf: interrupted", file=sys.stderr)
         return 130

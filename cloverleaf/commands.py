@@ -16,7 +16,7 @@ from typing import Any
 
 from cloverleaf.flags import overrides, settings_from_args
 from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
-from cloverleaf.process_entry import default_endpoint, scenario_of
+from cloverleaf.process_entry import connect_timeout, default_endpoint, scenario_of
 from cloverleaf.process_settings import AgentSettings, SimSettings, TargetSettings
 from cloverleaf.text import format_summary, membership_summary
 
@@ -131,7 +131,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     listen = tuple(args.listen) or (() if args.zenoh_config else (default_endpoint(args.tls),))
     mesh = MeshOptions(mission="router", mode="router", connect=tuple(args.connect), listen=listen,
-                       zenoh_config=args.zenoh_config, tls_dir=args.tls, tls_name="router")
+                       zenoh_config=args.zenoh_config, tls_dir=args.tls, tls_name="router",
+                       connect_timeout_s=connect_timeout(args.connect_timeout, 0.0))
     return serve_router(mesh)
 
 

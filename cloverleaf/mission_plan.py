@@ -68,6 +68,8 @@ class LaunchConfig:
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
 
 
+CHILD_CONNECT_TIMEOUT_S = 60.0  # a launched agent's or target source's longest wait for the simulator's mesh
+
 ProcessSettings = SimSettings | AgentSettings | TargetSettings | ViewerSettings
 
 
@@ -142,7 +144,10 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
                       boot_s=tuple(60.0 + 40 * (len(ids) - 1 - i) for i in range(len(ids))))
     elif cfg.target_file:
         sim = replace(sim, fixes=FixSettings(target_fixes="none"))
-    mesh = MeshSettings(mission=mission, connect=(endpoint,), tls=cfg.tls_dir)
+    # the simulator listens before anyone else starts: a child that cannot reach it within
+    # CHILD_CONNECT_TIMEOUT_S has a broken mesh, and exits (status 5) rather than wait forever
+    mesh = MeshSettings(mission=mission, connect=(endpoint,), tls=cfg.tls_dir,
+                        connect_timeout_s=CHILD_CONNECT_TIMEOUT_S)
     agents = []
     for i, vid in enumerate(ids):
         link: dict[str, Any] = ({"mavlink": f"udpout:127.0.0.1:{udp_ports[i]}", "engage": True,

@@ -5,6 +5,7 @@ the one place `cloverleaf sim` and `cloverleaf agent` are built, launched or dep
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -43,16 +44,32 @@ def default_endpoint(tls: str | None) -> str:
     return ("tls" if tls else "tcp") + "/127.0.0.1:7447"
 
 
-def mesh_options(m: MeshSettings, scenario_name: str, mode: str, name: str) -> Any:
-    """How the process `name` joins the mesh; `mode` is its default Zenoh mode. A router
-    listens, anyone else connects, on the default endpoint unless told otherwise."""
+def connect_timeout(given: float | None, default: float) -> float:
+    """--connect-timeout checked: seconds >= 0, or inf (forever)."""
+    value = default if given is None else given
+    if math.isnan(value) or value < 0:
+        raise ScenarioError(f"--connect-timeout: expected seconds >= 0 or inf, got {value}")
+    return value
+
+
+def mesh_options(m: MeshSettings, scenario_name: str, mode: str, name: str, wait_s: float = 0.0) -> Any:
+    """How the process `name` joins the mesh; `mode` is its default Zenoh mode and
+    `wait_s` how long it waits for its network unless told (agents and target sources on a
+    companion computer: forever). A router listens, anyone else connects, on the default
+    endpoint unless told otherwise."""
     from cloverleaf.processes import MeshOptions
+    from cloverleaf.protocol.mesh_wait import endpoint_problem
 
     mission = m.mission or scenario_name
     if not NAME_RE.match(mission):  # it prefixes every key: no wildcards, no separators
         raise ScenarioError(f"mission name {mission!r} (--mission or the scenario's name) must be {NAME_RULE}")
+    for ep in m.connect + m.listen:  # a mistyped endpoint is an error now, not a network to wait for
+        problem = endpoint_problem(ep)
+        if problem:
+            raise ScenarioError(problem)
     opts = MeshOptions(mission=mission, mode=m.mode or mode, connect=m.connect, listen=m.listen,
-                       zenoh_config=m.zenoh_config, tls_dir=m.tls, tls_name=name, mode_given=m.mode is not None)
+                       zenoh_config=m.zenoh_config, tls_dir=m.tls, tls_name=name, mode_given=m.mode is not None,
+                       connect_timeout_s=connect_timeout(m.connect_timeout_s, wait_s))
     if not m.zenoh_config:
         if mode == "router" and not m.listen:
             opts = replace(opts, listen=(default_endpoint(m.tls),))
@@ -115,7 +132,7 @@ def run_agent(s: AgentSettings) -> int:
     scenario.vehicle(s.vehicle_id)  # a clear error for an unknown id
     # A client routes everything through its router (the simulator or `cloverleaf router`),
     # which also enforces the TLS access rules; `--mode peer` builds a router-less mesh.
-    mesh = mesh_options(s.mesh, scenario.name, "client", s.vehicle_id)
+    mesh = mesh_options(s.mesh, scenario.name, "client", s.vehicle_id, wait_s=math.inf)
     ps = scenario.planner
     team = tuple(v.id for v in scenario.vehicles)
     sysid = s.sysid if s.sysid is not None else team.index(s.vehicle_id) + 1
@@ -148,7 +165,7 @@ def run_target(s: TargetSettings) -> int:
     target = s.target or (ids[0] if ids else "")
     if target not in ids:
         raise ScenarioError(f"--target: no target {target!r} in {scenario.name} ({ids})")
-    mesh = mesh_options(s.mesh, scenario.name, "client", f"source-{target}")
+    mesh = mesh_options(s.mesh, scenario.name, "client", f"source-{target}", wait_s=math.inf)
     cfg = SourceConfig(kind=sources[0], target=target, mission=mesh.mission, home_lat_deg=scenario.home_lat_deg,
                        home_lon_deg=scenario.home_lon_deg,
                        mission_start_unix_s=mission_start(s.mission_start, scenario), connection=s.mavlink,

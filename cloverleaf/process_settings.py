@@ -76,6 +76,11 @@ class MeshSettings:
     tls: str | None = setting(None, metavar="DIR",
                               help="mutual TLS with the certificates in DIR (cloverleaf certs); endpoints become "
                                    "tls/...; a router enforces per-agent access rules")
+    connect_timeout_s: float | None = setting(None, flag="--connect-timeout", metavar="S",
+                                              help="longest wait at start for the mesh (the router, a first peer, "
+                                                   "a listen address) before exiting with status 5; meanwhile it "
+                                                   "retries every 1, 2, 4 ... 10 s; default: forever for agent and "
+                                                   "target, one attempt (0) for the others; 'inf': forever")
 
 
 @dataclass(frozen=True, kw_only=True)

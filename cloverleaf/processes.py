@@ -4,9 +4,11 @@ Each opens one Zenoh session, serves until done or until SIGTERM/SIGINT, and alw
 closes the session (an unclosed session hangs interpreter exit). Processes are started
 with subprocess by the launcher, never forked after a session is open.
 
-Exit status: 0 done; 130 the simulator stopped before the mission's end (its record says
-where); 3 the simulator's agents were not ready; 4 an agent whose simulator went away
-(its alive/sim token) and did not come back within --sim-gone seconds.
+Exit status: 0 done (or stopped by a signal); 130 the simulator stopped before the
+mission's end (its record says where); 3 the simulator's agents were not ready; 4 an
+agent whose simulator went away (its alive/sim token) and did not come back within
+--sim-gone seconds; 5 the mesh was not reachable within --connect-timeout
+(`protocol.mesh_wait`; the CLI prints the one line).
 """
 
 from __future__ import annotations
@@ -31,9 +33,11 @@ from cloverleaf.coordinator.assignment import TargetAssigner
 from cloverleaf.kernel.clock import format_utc
 from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.live_view import ViewConfig
+from cloverleaf.mesh_join import join_mesh
 from cloverleaf.process_settings import ViewerSettings
+from cloverleaf.protocol.mesh_wait import MeshWait
 from cloverleaf.protocol.transport import Transport
-from cloverleaf.protocol.zenoh_transport import ZenohSettings, ZenohTransport, mission_acl
+from cloverleaf.protocol.zenoh_transport import ZenohSettings, mission_acl
 from cloverleaf.sim.node import SimConfig, SimNode
 from cloverleaf.sim.reporting.record import save_record
 from cloverleaf.sim.status import AgentsNotReady
@@ -79,6 +83,10 @@ class MeshOptions:
     tls_dir: str | None = None  # certificates from `cloverleaf certs`
     tls_name: str | None = None  # this process's certificate (its common name)
     mode_given: bool = True  # False: `mode` is the process's default, which a --zenoh-config file may override
+    connect_timeout_s: float = 0.0  # longest wait for the network at start (0: one attempt; inf: forever)
+
+    def wait(self) -> MeshWait:
+        return MeshWait(who=self.tls_name or self.mission, timeout_s=self.connect_timeout_s)
 
     def settings(self) -> ZenohSettings:
         acl = None
@@ -133,7 +141,9 @@ def serve_sim(scenario: Scenario, mesh: MeshOptions, cfg: SimConfig, record_path
     """The simulator on the mesh; `report` tells the launcher (or the person) how to reach
     it, when it is ready and, with `progress`, how far the mission is."""
     die_with_parent()
-    transport = ZenohTransport(mesh.settings())
+    transport = join_mesh(mesh.settings(), mesh.wait())
+    if transport is None:
+        return 0
     view = None
     try:
         node = SimNode(scenario, cfg, transport)
@@ -176,7 +186,9 @@ def serve_agent(agent_cfg: AgentConfig, mesh: MeshOptions, link_name: str,
     """One agent on the mesh, flying its vehicle through the link `link_name`
     (`agents.links`); `link_ctx(transport)` says where the vehicle is."""
     die_with_parent()
-    transport = ZenohTransport(mesh.settings())
+    transport = join_mesh(mesh.settings(), mesh.wait())
+    if transport is None:
+        return 0
     link: VehicleLink | None = None
     try:
         link = open_link(link_name, link_ctx(transport))
@@ -201,7 +213,9 @@ def serve_target(cfg: SourceConfig, mesh: MeshOptions) -> int:
     """A target source on the mesh until SIGTERM/SIGINT (or, replaying a file against the
     simulator's ticks, the mission's final tick)."""
     die_with_parent()
-    transport = ZenohTransport(mesh.settings())
+    transport = join_mesh(mesh.settings(), mesh.wait())
+    if transport is None:
+        return 0
     try:
         source = TargetSource(cfg, transport)
         on_shutdown(source.stop)
@@ -217,7 +231,9 @@ def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions, report: R
     from cloverleaf.live_view import LiveView
 
     die_with_parent()
-    transport = ZenohTransport(mesh.settings())
+    transport = join_mesh(mesh.settings(), mesh.wait())
+    if transport is None:
+        return 0
     view = None
     try:
         view = LiveView(scenario, cfg, transport)
@@ -240,7 +256,9 @@ def serve_view(scenario: Scenario, cfg: ViewConfig, mesh: MeshOptions, report: R
 def serve_router(mesh: MeshOptions) -> int:
     """A Zenoh router in a Python process: agents on several hosts meet through it."""
     stop = threading.Event()
-    transport = ZenohTransport(mesh.settings())
+    transport = join_mesh(mesh.settings(), mesh.wait())
+    if transport is None:
+        return 0
     try:
         on_shutdown(stop.set)
         print(f"router {transport.zid} listening on {', '.join(mesh.listen) or 'its configured endpoints'}", flush=True)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import logging
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +20,15 @@ from typing import Any
 
 import zenoh
 
+from cloverleaf.protocol.mesh_wait import (
+    Failure,
+    MeshWait,
+    endpoint_problem,
+    listen_failure,
+    probe,
+    short_error,
+    wait_for,
+)
 from cloverleaf.protocol.transport import Callback, LivelinessCallback
 
 log = logging.getLogger(__name__)
@@ -39,6 +50,7 @@ class ZenohSettings:
 
 
 ZENOH_LEASE_MS = "10000"  # Zenoh's own default lease, as `Config.get_json` reports it
+CLOSE_TIMEOUT_S = 3.0  # longest wait for a session to close (see ZenohTransport.close)
 KEEP_ALIVES = 8  # keep-alives sent per lease: a peer is gone only after missing this many in a row
 
 
@@ -143,16 +155,83 @@ def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
-class ZenohTransport:
-    """One Zenoh session with cached publishers; implements `protocol.transport.Transport`."""
+def _connect_endpoints(s: ZenohSettings, cfg: zenoh.Config) -> list[str]:
+    if s.connect:
+        return list(s.connect)
+    found = json.loads(cfg.get_json("connect/endpoints") or "[]")  # a file's list (or a per-mode table)
+    return [e for e in found if isinstance(e, str)] if isinstance(found, list) else []
 
-    def __init__(self, settings: ZenohSettings) -> None:
+
+def _try_open(s: ZenohSettings, w: MeshWait) -> zenoh.Session | Failure:
+    cfg = build_config(s)  # afresh: a Config is consumed by zenoh.open
+    endpoints = _connect_endpoints(s, cfg)
+    role = "router" if s.mode == "client" else "peer or router"
+    if s.mode == "client" and endpoints:  # no Zenoh attempt where TCP already fails (see mesh_wait)
+        reasons = [probe(ep, w.probe_s) for ep in endpoints]
+        if all(r is not None for r in reasons):
+            return Failure(f"no Zenoh {role} at {', '.join(endpoints)}", "; ".join(dict.fromkeys(map(str, reasons))))
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        text = str(exc)
+        return listen_failure(text) or Failure(f"no Zenoh session with the {role} at {', '.join(endpoints)}",
+                                               short_error(text))
+
+
+def _first_contact(session: zenoh.Session, s: ZenohSettings, w: MeshWait) -> bool | Failure:
+    """A peer's session opens at once and Zenoh keeps connecting in the background: one
+    peer or router connected is the mesh having appeared."""
+    if list(session.info.peers_zid()) or list(session.info.routers_zid()):
+        return True
+    endpoints = list(s.connect)
+    reasons = [r for r in (probe(ep, w.probe_s) for ep in endpoints) if r is not None]
+    return Failure(f"no Zenoh peer or router at {', '.join(endpoints)}",
+                   "; ".join(dict.fromkeys(reasons)) or "no Zenoh session yet")
+
+
+def open_session(s: ZenohSettings, w: MeshWait, stop: threading.Event) -> zenoh.Session | None:
+    """A session once the mesh is reachable (`mesh_wait`): its listen endpoints bound and
+    its router (client) or a first peer (peer, with connect endpoints) connected. None if
+    `stop` was set meanwhile; MeshUnreachable after `w.timeout_s`."""
+    started = time.monotonic()
+    for ep in s.connect + s.listen:  # a wrong form is a mistake to report, not a network to wait for
+        problem = endpoint_problem(ep)
+        if problem:
+            raise ValueError(problem)
+    try:
+        build_config(s)
+    except zenoh.ZError as exc:
+        raise ValueError(f"zenoh configuration: {short_error(str(exc))}") from None
+    session = wait_for(lambda: _try_open(s, w), w, stop, started)
+    if session is None or s.mode != "peer" or not s.connect:
+        return session
+    try:
+        if wait_for(lambda: _first_contact(session, s, w), w, stop, started) is None:
+            session.close()  # type: ignore[no-untyped-call]
+            return None
+    except BaseException:
+        session.close()  # type: ignore[no-untyped-call]
+        raise
+    return session
+
+
+class ZenohTransport:
+    """One Zenoh session with cached publishers; implements `protocol.transport.Transport`.
+    `ZenohTransport(settings)` opens it at once (a failure raises `zenoh.ZError`);
+    `ZenohTransport.waiting` waits for the network first."""
+
+    def __init__(self, settings: ZenohSettings, session: zenoh.Session | None = None) -> None:
         self.settings = settings
-        self._session = zenoh.open(build_config(settings))
+        self._session = session if session is not None else zenoh.open(build_config(settings))
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._subs: list[object] = []
         self._tokens: list[object] = []
         self._closed = False
+
+    @classmethod
+    def waiting(cls, settings: ZenohSettings, w: MeshWait, stop: threading.Event) -> ZenohTransport | None:
+        session = open_session(settings, w, stop)
+        return None if session is None else cls(settings, session)
 
     @property
     def zid(self) -> str:
@@ -198,11 +277,23 @@ class ZenohTransport:
                 out.append((str(rep.ok.key_expr), rep.ok.payload.to_bytes()))
         return out
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
+        """Close the session, waiting at most `timeout_s`: over a link that went dead less
+        than a lease ago Zenoh's close waits 10 s for its tasks, which would hold up a
+        Ctrl-C; past the bound it finishes in the background while the process ends."""
         if self._closed:
             return
         self._closed = True
-        try:
-            self._session.close()  # type: ignore[no-untyped-call]
-        except Exception as exc:  # closing twice or after a crash must not mask the cause
-            log.debug("closing zenoh session: %s", exc)
+
+        def close() -> None:
+            try:
+                self._session.close()  # type: ignore[no-untyped-call]
+            except Exception as exc:  # closing twice or after a crash must not mask the cause
+                log.debug("closing zenoh session: %s", exc)
+
+        closer = threading.Thread(target=close, name="zenoh-close", daemon=True)
+        closer.start()
+        closer.join(timeout_s)
+        if closer.is_alive():
+            log.warning("the Zenoh session did not close within %g s (is the network gone?); not waiting for it",
+                        timeout_s)
