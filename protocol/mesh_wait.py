@@ -100,7 +100,7 @@ def probe(endpoint: str, timeout_s: float) -> str | None:
         with socket.create_connection(addr, timeout=max(timeout_s, 0.05)):
             return None
     except TimeoutError:
-        return f"no answer within {timeout_s:g} s"
+        return f"no answer within {timeout_s:.2g} s"
     except socket.gaierror as exc:
         return f"cannot resolve {addr[0]}: {exc.strerror}"
     except OSError as exc:
@@ -123,15 +123,15 @@ def listen_failure(text: str) -> Failure | None:
     return Failure(f"cannot listen on {m.group(1)}", why.group(1).lower() if why else short_error(text))
 
 
-def wait_for(attempt: Callable[[], T | Failure], w: MeshWait, stop: threading.Event,
+def wait_for(attempt: Callable[[float], T | Failure], w: MeshWait, stop: threading.Event,
              started: float | None = None) -> T | None:
-    """`attempt()` until it gives a value; after each failure one log line and the next
-    back-off; None if `stop` is set meanwhile; MeshUnreachable once `w.timeout_s` (from
-    `started`, monotonic) is spent."""
+    """`attempt(seconds left)` until it gives a value; after each failure one log line and
+    the next back-off; None if `stop` is set meanwhile; MeshUnreachable once `w.timeout_s`
+    (from `started`, monotonic) is spent."""
     start = time.monotonic() if started is None else started
     tries = 0
     while not stop.is_set():
-        got = attempt()
+        got = attempt(w.timeout_s - (time.monotonic() - start))
         if not isinstance(got, Failure):
             if tries:
                 log.info("%s: the mesh is reachable after %.0f s (%d attempts)", w.who, time.monotonic() - start,

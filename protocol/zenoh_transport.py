@@ -162,12 +162,12 @@ def _connect_endpoints(s: ZenohSettings, cfg: zenoh.Config) -> list[str]:
     return [e for e in found if isinstance(e, str)] if isinstance(found, list) else []
 
 
-def _try_open(s: ZenohSettings, w: MeshWait) -> zenoh.Session | Failure:
+def _try_open(s: ZenohSettings, probe_s: float) -> zenoh.Session | Failure:
     cfg = build_config(s)  # afresh: a Config is consumed by zenoh.open
     endpoints = _connect_endpoints(s, cfg)
     role = "router" if s.mode == "client" else "peer or router"
     if s.mode == "client" and endpoints:  # no Zenoh attempt where TCP already fails (see mesh_wait)
-        reasons = [probe(ep, w.probe_s) for ep in endpoints]
+        reasons = [probe(ep, probe_s) for ep in endpoints]
         if all(r is not None for r in reasons):
             return Failure(f"no Zenoh {role} at {', '.join(endpoints)}", "; ".join(dict.fromkeys(map(str, reasons))))
     try:
@@ -178,13 +178,13 @@ def _try_open(s: ZenohSettings, w: MeshWait) -> zenoh.Session | Failure:
                                                short_error(text))
 
 
-def _first_contact(session: zenoh.Session, s: ZenohSettings, w: MeshWait) -> bool | Failure:
+def _first_contact(session: zenoh.Session, s: ZenohSettings, probe_s: float) -> bool | Failure:
     """A peer's session opens at once and Zenoh keeps connecting in the background: one
     peer or router connected is the mesh having appeared."""
     if list(session.info.peers_zid()) or list(session.info.routers_zid()):
         return True
     endpoints = list(s.connect)
-    reasons = [r for r in (probe(ep, w.probe_s) for ep in endpoints) if r is not None]
+    reasons = [r for r in (probe(ep, probe_s) for ep in endpoints) if r is not None]
     return Failure(f"no Zenoh peer or router at {', '.join(endpoints)}",
                    "; ".join(dict.fromkeys(reasons)) or "no Zenoh session yet")
 
@@ -202,11 +202,14 @@ def open_session(s: ZenohSettings, w: MeshWait, stop: threading.Event) -> zenoh.
         build_config(s)
     except zenoh.ZError as exc:
         raise ValueError(f"zenoh configuration: {short_error(str(exc))}") from None
-    session = wait_for(lambda: _try_open(s, w), w, stop, started)
+    def probe_s(left_s: float) -> float:  # a probe outlasts the timeout by 1 s at most
+        return max(1.0, min(w.probe_s, left_s))
+
+    session = wait_for(lambda left: _try_open(s, probe_s(left)), w, stop, started)
     if session is None or s.mode != "peer" or not s.connect:
         return session
     try:
-        if wait_for(lambda: _first_contact(session, s, w), w, stop, started) is None:
+        if wait_for(lambda left: _first_contact(session, s, probe_s(left)), w, stop, started) is None:
             session.close()  # type: ignore[no-untyped-call]
             return None
     except BaseException:
