@@ -132,7 +132,12 @@ def _try_open(s: ZenohSettings, probe_s: float) -> zenoh.Session | Failure:
 def _first_contact(session: zenoh.Session, s: ZenohSettings, probe_s: float) -> bool | Failure:
     """A peer's session opens at once and Zenoh keeps connecting in the background: one
     peer or router connected is the mesh having appeared."""
-    if list(session.info.peers_zid()) or list(session.info.routers_zid()):
+    deadline = time.monotonic() + 1.0  # a link being set up right now is not worth a line
+    while not (list(session.info.peers_zid()) or list(session.info.routers_zid())):
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    else:
         return True
     endpoints = list(s.connect)
     reasons = [r for r in (probe(ep, probe_s) for ep in endpoints) if r is not None]
@@ -142,8 +147,8 @@ def _first_contact(session: zenoh.Session, s: ZenohSettings, probe_s: float) -> 
 
 def open_session(s: ZenohSettings, w: MeshWait, stop: threading.Event) -> zenoh.Session | None:
     """A session once the mesh is reachable (`mesh_wait`): its listen endpoints bound and
-    its router (client) or a first peer (peer, with connect endpoints) connected. None if
-    `stop` was set meanwhile; MeshUnreachable after `w.timeout_s`."""
+    its router (client) or, given time, a first peer (peer, with connect endpoints)
+    connected. None if `stop` was set meanwhile; MeshUnreachable after `w.timeout_s`."""
     started = time.monotonic()
     for ep in s.connect + s.listen:  # a wrong form is a mistake to report, not a network to wait for
         problem = endpoint_problem(ep)
@@ -153,12 +158,13 @@ def open_session(s: ZenohSettings, w: MeshWait, stop: threading.Event) -> zenoh.
         build_config(s)
     except zenoh.ZError as exc:
         raise ValueError(f"zenoh configuration: {short_error(str(exc))}") from None
+
     def probe_s(left_s: float) -> float:  # a probe outlasts the timeout by 1 s at most
         return max(1.0, min(w.probe_s, left_s))
 
     session = wait_for(lambda left: _try_open(s, probe_s(left)), w, stop, started)
-    if session is None or s.mode != "peer" or not s.connect:
-        return session
+    if session is None or s.mode != "peer" or not s.connect or w.timeout_s == 0:
+        return session  # (one attempt: a peer's links are Zenoh's background work, as ever)
     try:
         if wait_for(lambda left: _first_contact(session, s, probe_s(left)), w, stop, started) is None:
             session.close()  # type: ignore[no-untyped-call]

@@ -148,6 +148,29 @@ def test_a_client_waits_for_its_router_and_joins_when_it_appears(caplog):
     assert waits and all(m.startswith(f"uav1: no Zenoh router at {ep} yet (connection refused)") for m in waits)
 
 
+def test_a_peer_waits_for_its_first_peer():
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    later, up_at = [], []
+
+    def other_peer():
+        up_at.append(time.monotonic())
+        later.append(ZenohTransport(ZenohSettings(mode="peer", listen=(ep,))))
+
+    timer = threading.Timer(1.5, other_peer)
+    timer.start()
+    w = MeshWait(who="uav1", first_s=0.5, cap_s=1.0, timeout_s=60.0)
+    peer = ZenohTransport.waiting(ZenohSettings(mode="peer", connect=(ep,)), w, threading.Event())
+    returned_at = time.monotonic()
+    timer.join()
+    try:
+        assert peer is not None and later
+        assert returned_at > up_at[0]  # it came back once the other peer was there, not before
+    finally:
+        for t in [peer, *later]:
+            if t is not None:
+                t.close()
+
+
 def test_a_peer_waits_for_a_first_peer_and_a_timeout_is_one_clean_error():
     ep = f"tcp/127.0.0.1:{free_port()}"
     with pytest.raises(MeshUnreachable, match=r"no Zenoh peer or router at .* \(connection refused\); gave up after"):
@@ -186,3 +209,21 @@ def test_the_shipped_systemd_unit_starts_the_shipped_agent_settings():
     assert args.config == "/etc/cloverleaf/uav1.json"
     settings = load(AgentSettings, examples / "uav1.json")  # what would be in /etc/cloverleaf
     assert settings.vehicle_id == "uav1" and settings.mesh.connect and settings.mesh.connect_timeout_s is None
+
+
+def test_a_launch_gives_its_children_a_minute_not_forever(scenario_dir):
+    """`cloverleaf launch` starts agents and the target source once the simulator listens:
+    one that cannot reach it has a broken mesh and exits (status 5), named by the launcher."""
+    import shutil
+
+    from cloverleaf.mission_plan import CHILD_CONNECT_TIMEOUT_S, LaunchConfig, plan_mission
+    from cloverleaf.process_entry import scenario_of
+
+    cfg = LaunchConfig(scenario=str(scenario_dir / "case4.toml"), field=True)
+    plan = plan_mission(cfg, scenario_of(cfg.scenario, None), "case4-1")
+    try:
+        children = [*plan.agents, plan.target]
+        assert all(c.settings.mesh.connect_timeout_s == CHILD_CONNECT_TIMEOUT_S == 60.0 for c in children)
+        assert plan.sim.settings.mesh.connect_timeout_s is None  # the simulator listens: one try
+    finally:
+        shutil.rmtree(plan.workdir, ignore_errors=True)
