@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import logging
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,7 +20,17 @@ from typing import Any
 
 import zenoh
 
+from cloverleaf.protocol.mesh_wait import (
+    Failure,
+    MeshWait,
+    endpoint_problem,
+    listen_failure,
+    probe,
+    short_error,
+    wait_for,
+)
 from cloverleaf.protocol.transport import Callback, LivelinessCallback
+from cloverleaf.protocol.zenoh_acl import mission_acl as mission_acl  # its home before; callers import it here
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +51,7 @@ class ZenohSettings:
 
 
 ZENOH_LEASE_MS = "10000"  # Zenoh's own default lease, as `Config.get_json` reports it
+CLOSE_TIMEOUT_S = 3.0  # longest wait for a session to close (see ZenohTransport.close)
 KEEP_ALIVES = 8  # keep-alives sent per lease: a peer is gone only after missing this many in a row
 
 
@@ -93,66 +106,92 @@ def build_config(s: ZenohSettings) -> zenoh.Config:
     return cfg
 
 
-def mission_acl(agents: list[str], sim: str = "sim") -> dict[str, Any]:
-    """Access control for a router: everyone may subscribe, query and hold liveliness
-    tokens on cloverleaf keys, but each agent may put only on its own plan and status keys
-    and answer queries only for its own plan key (a late joiner cannot be handed a forged
-    plan), and only the simulator may put states, target fixes and ticks — besides a target
-    source `source-<id>` on its target's fixes and a detector `detector-<id>` on its
-    detections; a `viewer` may only read. A liveliness token says "I am here": each agent
-    may declare only its own (`alive/<id>`), the simulator only `alive/sim`, nobody else
-    any, so no certificate can keep a dead agent in the team."""
-    reading = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
-    rules = [
-        {"id": "read", "permission": "allow", "flows": ["ingress", "egress"], "messages": reading,
-         "key_exprs": ["cloverleaf/**", "@/**"]},
-        {"id": "deliver", "permission": "allow", "flows": ["egress"],
-         "messages": ["put", "delete", "declare_queryable", "reply", "liveliness_token"],
-         "key_exprs": ["cloverleaf/**", "@/**"]},
-        {"id": "answer-admin", "permission": "allow", "flows": ["ingress"], "messages": ["declare_queryable", "reply"],
-         "key_exprs": ["@/**"]},
-        {"id": "sim-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
-         "key_exprs": ["cloverleaf/*/state/*", "cloverleaf/*/target/*", "cloverleaf/*/tick"]},
-        {"id": "sim-alive", "permission": "allow", "flows": ["ingress"], "messages": ["liveliness_token"],
-         "key_exprs": ["cloverleaf/*/alive/sim"]},
-    ]
-    subjects = [{"id": sim, "cert_common_names": [sim]}]
-    policies = [{"id": "sim", "rules": ["read", "deliver", "answer-admin", "sim-writes", "sim-alive"],
-                 "subjects": [sim]}]
-    for a in agents:
-        if a == "viewer":  # `cloverleaf view`: subscribe-only, it may put nothing anywhere
-            subjects.append({"id": a, "cert_common_names": [a]})
-            policies.append({"id": a, "rules": ["read", "deliver"], "subjects": [a]})
-            continue
-        own = {"source": "target", "detector": "detection"}.get(a.split("-", 1)[0]) if "-" in a else None
-        if own:  # a target source (source-<id>) or an image detector (detector-<id>): its target's key only
-            subjects.append({"id": a, "cert_common_names": [a]})
-            rules.append({"id": f"{a}-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
-                          "key_exprs": [f"cloverleaf/*/{own}/{a.split('-', 1)[1]}"]})
-            policies.append({"id": a, "rules": ["read", "deliver", f"{a}-writes"], "subjects": [a]})
-            continue
-        rules.append({"id": f"{a}-writes", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
-                      "key_exprs": [f"cloverleaf/*/plan/{a}", f"cloverleaf/*/status/{a}"]})
-        rules.append({"id": f"{a}-answers", "permission": "allow", "flows": ["ingress"],
-                      "messages": ["declare_queryable", "reply"], "key_exprs": [f"cloverleaf/*/plan/{a}"]})
-        rules.append({"id": f"{a}-alive", "permission": "allow", "flows": ["ingress"],
-                      "messages": ["liveliness_token"], "key_exprs": [f"cloverleaf/*/alive/{a}"]})
-        subjects.append({"id": a, "cert_common_names": [a]})
-        policies.append({"id": a, "rules": ["read", "deliver", "answer-admin", f"{a}-writes", f"{a}-answers",
-                                            f"{a}-alive"], "subjects": [a]})
-    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
+def _connect_endpoints(s: ZenohSettings, cfg: zenoh.Config) -> list[str]:
+    if s.connect:
+        return list(s.connect)
+    found = json.loads(cfg.get_json("connect/endpoints") or "[]")  # a file's list (or a per-mode table)
+    return [e for e in found if isinstance(e, str)] if isinstance(found, list) else []
+
+
+def _try_open(s: ZenohSettings, probe_s: float) -> zenoh.Session | Failure:
+    cfg = build_config(s)  # afresh: a Config is consumed by zenoh.open
+    endpoints = _connect_endpoints(s, cfg)
+    role = "router" if s.mode == "client" else "peer or router"
+    if s.mode == "client" and endpoints:  # no Zenoh attempt where TCP already fails (see mesh_wait)
+        reasons = [probe(ep, probe_s) for ep in endpoints]
+        if all(r is not None for r in reasons):
+            return Failure(f"no Zenoh {role} at {', '.join(endpoints)}", "; ".join(dict.fromkeys(map(str, reasons))))
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        text = str(exc)
+        return listen_failure(text) or Failure(f"no Zenoh session with the {role} at {', '.join(endpoints)}",
+                                               short_error(text))
+
+
+def _first_contact(session: zenoh.Session, s: ZenohSettings, probe_s: float) -> bool | Failure:
+    """A peer's session opens at once and Zenoh keeps connecting in the background: one
+    peer or router connected is the mesh having appeared."""
+    deadline = time.monotonic() + 1.0  # a link being set up right now is not worth a line
+    while not (list(session.info.peers_zid()) or list(session.info.routers_zid())):
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    else:
+        return True
+    endpoints = list(s.connect)
+    reasons = [r for r in (probe(ep, probe_s) for ep in endpoints) if r is not None]
+    return Failure(f"no Zenoh peer or router at {', '.join(endpoints)}",
+                   "; ".join(dict.fromkeys(reasons)) or "no Zenoh session yet")
+
+
+def open_session(s: ZenohSettings, w: MeshWait, stop: threading.Event) -> zenoh.Session | None:
+    """A session once the mesh is reachable (`mesh_wait`): its listen endpoints bound and
+    its router (client) or, given time, a first peer (peer, with connect endpoints)
+    connected. None if `stop` was set meanwhile; MeshUnreachable after `w.timeout_s`."""
+    started = time.monotonic()
+    for ep in s.connect + s.listen:  # a wrong form is a mistake to report, not a network to wait for
+        problem = endpoint_problem(ep)
+        if problem:
+            raise ValueError(problem)
+    try:
+        build_config(s)
+    except zenoh.ZError as exc:
+        raise ValueError(f"zenoh configuration: {short_error(str(exc))}") from None
+
+    def probe_s(left_s: float) -> float:  # a probe outlasts the timeout by 1 s at most
+        return max(1.0, min(w.probe_s, left_s))
+
+    session = wait_for(lambda left: _try_open(s, probe_s(left)), w, stop, started)
+    if session is None or s.mode != "peer" or not s.connect or w.timeout_s == 0:
+        return session  # (one attempt: a peer's links are Zenoh's background work, as ever)
+    try:
+        if wait_for(lambda left: _first_contact(session, s, probe_s(left)), w, stop, started) is None:
+            session.close()  # type: ignore[no-untyped-call]
+            return None
+    except BaseException:
+        session.close()  # type: ignore[no-untyped-call]
+        raise
+    return session
 
 
 class ZenohTransport:
-    """One Zenoh session with cached publishers; implements `protocol.transport.Transport`."""
+    """One Zenoh session with cached publishers; implements `protocol.transport.Transport`.
+    `ZenohTransport(settings)` opens it at once (a failure raises `zenoh.ZError`);
+    `ZenohTransport.waiting` waits for the network first."""
 
-    def __init__(self, settings: ZenohSettings) -> None:
+    def __init__(self, settings: ZenohSettings, session: zenoh.Session | None = None) -> None:
         self.settings = settings
-        self._session = zenoh.open(build_config(settings))
+        self._session = session if session is not None else zenoh.open(build_config(settings))
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._subs: list[object] = []
         self._tokens: list[object] = []
         self._closed = False
+
+    @classmethod
+    def waiting(cls, settings: ZenohSettings, w: MeshWait, stop: threading.Event) -> ZenohTransport | None:
+        session = open_session(settings, w, stop)
+        return None if session is None else cls(settings, session)
 
     @property
     def zid(self) -> str:
@@ -198,11 +237,23 @@ class ZenohTransport:
                 out.append((str(rep.ok.key_expr), rep.ok.payload.to_bytes()))
         return out
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
+        """Close the session, waiting at most `timeout_s`: over a link that went dead less
+        than a lease ago Zenoh's close waits 10 s for its tasks, which would hold up a
+        Ctrl-C; past the bound it finishes in the background while the process ends."""
         if self._closed:
             return
         self._closed = True
-        try:
-            self._session.close()  # type: ignore[no-untyped-call]
-        except Exception as exc:  # closing twice or after a crash must not mask the cause
-            log.debug("closing zenoh session: %s", exc)
+
+        def close() -> None:
+            try:
+                self._session.close()  # type: ignore[no-untyped-call]
+            except Exception as exc:  # closing twice or after a crash must not mask the cause
+                log.debug("closing zenoh session: %s", exc)
+
+        closer = threading.Thread(target=close, name="zenoh-close", daemon=True)
+        closer.start()
+        closer.join(timeout_s)
+        if closer.is_alive():
+            log.warning("the Zenoh session did not close within %g s (is the network gone?); not waiting for it",
+                        timeout_s)
