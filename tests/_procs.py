@@ -29,12 +29,14 @@ class Marked:
     def _compiler(proc: Path) -> bool:
         """A detached NLP compiler (agents/codegen.py) outlives its agent on purpose: it
         finishes the library for the next process. It and the gcc it runs are the only
-        processes of ours at a raised nice value (codegen.COMPILER_NICE)."""
+        processes of ours niced above the tests themselves (codegen.COMPILER_NICE): the
+        comparison is with our own nice, so that `nice pytest` still sees every child."""
         try:
             fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
         except (OSError, IndexError):
             return False
-        return int(fields[16]) > 0  # /proc/PID/stat field 19, nice (the fields after the name start at 3)
+        # /proc/PID/stat field 19, nice (the fields after the name start at 3)
+        return int(fields[16]) > os.nice(0)
 
     def wait_gone(self, timeout: float = 10.0) -> list[int]:
         deadline = time.monotonic() + timeout
