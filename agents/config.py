@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from cloverleaf.agents.faults import PlanFaultSettings
+from cloverleaf.agents.link import LinkContext
 from cloverleaf.kernel.config import Fence, PlannerConfig
 from cloverleaf.kernel.target_filter import FilterSettings
 from cloverleaf.protocol.door import Bounds
@@ -62,3 +63,16 @@ class BridgeConfig:
     heartbeat_timeout_s: float = 30.0
     speed_min_m_s: float = 11.176  # the plan's cubic may overshoot its node bounds a little
     speed_max_m_s: float = 26.822
+    # confirmed commands (agents.mavlink_commands): a command unanswered after ack_timeout_s is
+    # counted; an autopilot that answered none for deaf_after_s (two at least) is not hearing us
+    ack_timeout_s: float = 1.5
+    deaf_after_s: float = 2.0
+    param_refresh_s: float = 10.0  # read the limit parameters again this often (a lost PARAM_VALUE)
+
+    @staticmethod
+    def for_link(ctx: LinkContext, connection: str, mission_start_unix_s: float) -> BridgeConfig:
+        return BridgeConfig(connection=connection, vehicle_id=ctx.vehicle_id, home_lat_deg=ctx.home_lat_deg,
+                            home_lon_deg=ctx.home_lon_deg, alt_m=ctx.alt_m, mission_start_unix_s=mission_start_unix_s,
+                            sysid=ctx.sysid, engage=ctx.engage, time_source=ctx.time_source, fence=ctx.fence,
+                            tlog=ctx.tlog, speed_min_m_s=ctx.limits.speed_min_m_s,
+                            speed_max_m_s=ctx.limits.speed_max_m_s)

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from cloverleaf.agents.envelope import AutopilotLimits
 from cloverleaf.kernel.config import Fence
 from cloverleaf.kernel.models import Limits
 from cloverleaf.kernel.plan import Plan, VehicleState
@@ -32,7 +33,11 @@ class LinkHealth:
     engaged: bool  # the vehicle flies what this agent commands (e.g. the autopilot is in GUIDED)
     note: str = ""  # what is wrong, for the status message and the log; "" when nothing is
     dropped: int = 0  # malformed or misaddressed input the link counted and dropped
-    released: bool = False  # the pilot or ground station has taken the vehicle (another flight mode)
+    # the pilot or ground station has taken the vehicle (another flight mode), or the autopilot
+    # has stopped acknowledging commands: either way it does not fly this agent's plans
+    released: bool = False
+    limits: AutopilotLimits | None = None  # what the autopilot's own parameters allow (None: no autopilot)
+    commands: tuple[tuple[str, int], ...] = ()  # sent / acked / refused / unanswered (an autopilot link)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -14,8 +14,11 @@ Connects to one autopilot (any pymavlink connection string) and behaves as an on
   or by the host's clock, then to mission time (`kernel.clock`); no state before that.
   Messages stamped at different instants are paired as `agents.telemetry` says.
 - In GUIDED it holds altitude with DO_REPOSITION, streams the plan's bank with SET_ATTITUDE_TARGET
-  (roll only, type_mask 0xC6) once per ATTITUDE report, and its airspeed with DO_CHANGE_SPEED.
-  `loiter`/`release` stop the roll stream: GUIDED circles the guided point on its own.
+  (roll only, type_mask 0xC6) once per ATTITUDE report, and its airspeed with DO_CHANGE_SPEED,
+  both clamped to the autopilot's own limits (`agents.mavlink_params`). `loiter`/`release`
+  stop the roll stream: GUIDED circles the guided point on its own.
+- Every command with an ACK is confirmed (`agents.mavlink_commands`); an autopilot that answers
+  none for a few seconds does not fly our plans: the agent reports itself released until it does.
 """
 
 from __future__ import annotations
@@ -30,11 +33,13 @@ import numpy as np
 
 from cloverleaf.agents.config import BridgeConfig
 from cloverleaf.agents.link import LinkContext, LinkHealth
+from cloverleaf.agents.mavlink_commands import ConfirmedCommands
+from cloverleaf.agents.mavlink_params import ParamLimits
 from cloverleaf.agents.telemetry import Attitude, Position, compose
 from cloverleaf.kernel.clock import TIME_SOURCES, BootClock, MissionClock
 from cloverleaf.kernel.models import BANK, V
 from cloverleaf.kernel.plan import Plan, VehicleState
-from cloverleaf.protocol.mavlink.connection import LinkError, M, MavConnection, enum_name
+from cloverleaf.protocol.mavlink.connection import LinkError, M, MavConnection
 from cloverleaf.protocol.mavlink.modes import GUIDED, mode_name
 from cloverleaf.protocol.mavlink.units import (
     cm_s_to_m_s,
@@ -70,9 +75,9 @@ class MavlinkBridge:
         self._last_speed_cmd: tuple[float, float] | None = None  # (t_s, m/s)
         self.mode: int | None = None
         self.link_lost = False
-        self.rejected: list[str] = []
         self.fence_refusals = 0
-        self.commands_sent = 0
+        self.commands = ConfirmedCommands(self.mav, cfg.vehicle_id, cfg.ack_timeout_s, cfg.deaf_after_s)
+        self.params = ParamLimits(cfg.vehicle_id, cfg.param_refresh_s)
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
 
@@ -91,13 +96,8 @@ class MavlinkBridge:
         self._last_heartbeat = time.monotonic()
         log.info("%s: autopilot system %d on %s, in %s", cfg.vehicle_id, cfg.sysid, cfg.connection,
                  mode_name(hb.custom_mode))
-        interval_us = 1e6 / cfg.telemetry_hz
-        for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD,
-                    M.MAVLINK_MSG_ID_HEARTBEAT):  # heartbeats at this rate: a mode change is seen at once
-            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval_us)
-        for mid in (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME):
-            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6)
-        self._command_long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_SYSTEM_TIME)
+        self.commands.ask_streams(cfg.telemetry_hz)
+        self.params.ask(self.mav, time.monotonic())  # answers come to the reader: start never waits for them
         if cfg.engage and self.mode != GUIDED:
             log.info("%s: engaging: asking for GUIDED (was %s)", cfg.vehicle_id, mode_name(self.mode))
             self._command_long(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
@@ -109,8 +109,15 @@ class MavlinkBridge:
         self._reader.start()
 
     def _command_long(self, cmd: int, p1: float = 0, p2: float = 0, p3: float = 0) -> None:
-        self.commands_sent += 1
-        self.mav.command_long(cmd, p1, p2, p3)
+        self.commands.command_long(cmd, p1, p2, p3)
+
+    def _confirm(self, now: float) -> None:
+        """Expire unanswered commands, follow whether the autopilot hears us, keep asking it."""
+        if self.commands.check(now):
+            self._plan = None  # gone deaf: a stale plan must not resume by itself, the agent replans first
+        if self._commanding():
+            self.commands.probe(now, self._last_speed_cmd[1] if self._last_speed_cmd else None)
+        self.params.ask(self.mav, now)
 
     # -- telemetry ------------------------------------------------------------------
     def _read_loop(self) -> None:
@@ -126,6 +133,7 @@ class MavlinkBridge:
                 time.sleep(0.1)
                 msg = None
             now = time.monotonic()
+            self._confirm(now)
             if msg is None:
                 if self._last_heartbeat and now - self._last_heartbeat > LINK_TIMEOUT_S and not self.link_lost:
                     self.link_lost = True
@@ -167,10 +175,10 @@ class MavlinkBridge:
             self._airspeed = float(msg.airspeed)
         elif kind == "WIND":
             self._wind = wind_from_mavlink(msg.direction, msg.speed)
-        elif kind == "COMMAND_ACK" and msg.result != M.MAV_RESULT_ACCEPTED:
-            why = f"{enum_name('MAV_CMD', msg.command)} {enum_name('MAV_RESULT', msg.result)}"
-            self.rejected.append(why)
-            log.warning("%s: %s", self.cfg.vehicle_id, why)
+        elif kind == "COMMAND_ACK":
+            self.commands.on_ack(msg, self.cfg.sysid)
+        elif kind == "PARAM_VALUE":
+            self.params.on_value(str(msg.param_id), float(msg.param_value))
         elif kind == "STATUSTEXT":
             log.warning("%s autopilot: %s", self.cfg.vehicle_id, msg.text)
 
@@ -193,8 +201,10 @@ class MavlinkBridge:
         return self.mode == GUIDED and not self.link_lost
 
     def health(self) -> LinkHealth:
-        return LinkHealth(engaged=self._commanding() and self._state is not None, note=self.status_note(),
-                          dropped=self.mav.foreign, released=self.mode is not None and self.mode != GUIDED)
+        deaf = self.commands.deaf
+        return LinkHealth(engaged=self._commanding() and self._state is not None and not deaf,
+                          note=self.status_note(), dropped=self.mav.foreign, released=self.mode not in (None, GUIDED)
+                          or deaf, limits=self.params.limits(), commands=self.commands.counts.as_pairs())
 
     def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         far = self.cfg.fence.first_breach(plan.states[:, :2], self.cfg.alt_m)
@@ -233,42 +243,36 @@ class MavlinkBridge:
             log.error("%s: not repositioning: %s", self.cfg.vehicle_id, breach)
             return
         lat, lon = ned_to_global_e7(hold_ne_m[0], hold_ne_m[1], self.cfg.home_lat_deg, self.cfg.home_lon_deg)
-        self.commands_sent += 1
-        self.mav.send("command_int_send", self.cfg.sysid, self.cfg.autopilot_component,
-                   M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 0, lat, lon,
-                   self.cfg.alt_m)
+        self.commands.command_int(M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat, lon,
+                                  self.cfg.alt_m)
         self._held_at = hold_ne_m
 
     # -- commands from the plan -----------------------------------------------------
     def _command_for(self, att: Attitude, time_boot_ms: int) -> None:
         plan = self._plan
-        if plan is None or not self._commanding():
+        if plan is None or not self._commanding() or self.commands.deaf:
             return
         t_s = att.t_s
         _x, u = plan.sample(np.array([t_s + self.cfg.roll_lead_s]))
-        roll = float(u[BANK, 0])
+        roll = self.params.clamp_roll(float(u[BANK, 0]))
         self.mav.send("set_attitude_target_send", int(time_boot_ms) & 0xFFFFFFFF, self.cfg.sysid,
                    self.cfg.autopilot_component, ROLL_ONLY_MASK, list(roll_to_quaternion(roll)), 0.0, 0.0, 0.0, 0.0)
         xs, _ = plan.sample(np.array([t_s + self.cfg.speed_lead_s]))
-        speed = float(np.clip(xs[V, 0], self.cfg.speed_min_m_s, self.cfg.speed_max_m_s))
+        speed = self.params.clamp_speed(float(xs[V, 0]), self.cfg.speed_min_m_s, self.cfg.speed_max_m_s)
         last = self._last_speed_cmd
         if last is None or (abs(speed - last[1]) > 0.2 and t_s - last[0] >= 0.5) or t_s < last[0]:
             self._last_speed_cmd = (t_s, speed)
             self._command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, speed, -1)
 
     def status_note(self) -> str:
-        parts = []
-        if self.link_lost:
-            parts.append("mavlink link lost")
-        if self.mode is not None and self.mode != GUIDED:
-            parts.append(f"released: autopilot in {mode_name(self.mode)}, not GUIDED")
-        if self.boot.offset_s is None:
-            parts.append(f"no {'SYSTEM_TIME (GPS time)' if self.cfg.time_source == 'gps' else 'time stamp'} yet")
-        if self.fence_refusals:
-            parts.append(f"{self.fence_refusals} command(s) refused at the geofence")
-        if self.rejected:
-            parts.append(f"{len(self.rejected)} command(s) rejected, last: {self.rejected[-1]}")
-        return "; ".join(parts)
+        rejected = self.commands.rejected
+        time_from = "SYSTEM_TIME (GPS time)" if self.cfg.time_source == "gps" else "time stamp"
+        parts = [("mavlink link lost", self.link_lost),
+                 (f"released: autopilot in {mode_name(self.mode)}, not GUIDED", self.mode not in (None, GUIDED)),
+                 (self.commands.note(), self.commands.deaf), (f"no {time_from} yet", self.boot.offset_s is None),
+                 (f"{self.fence_refusals} command(s) refused at the geofence", self.fence_refusals > 0),
+                 (f"{len(rejected)} command(s) rejected, last: {rejected[-1] if rejected else ''}", bool(rejected))]
+        return "; ".join(text for text, on in parts if on)
 
     def close(self) -> None:
         self.release()
@@ -286,12 +290,7 @@ def open_link(ctx: LinkContext) -> MavlinkBridge:
     if ctx.mission_start_unix_s is None:
         raise ValueError("the mavlink link needs the mission's start time (--mission-start, or start_utc in the "
                          "mission file): mission time is UTC less the start, the same for the whole team")
-    bridge = MavlinkBridge(BridgeConfig(connection=ctx.address, vehicle_id=ctx.vehicle_id,
-                                        home_lat_deg=ctx.home_lat_deg, home_lon_deg=ctx.home_lon_deg,
-                                        alt_m=ctx.alt_m, mission_start_unix_s=ctx.mission_start_unix_s,
-                                        sysid=ctx.sysid, engage=ctx.engage, time_source=ctx.time_source,
-                                        fence=ctx.fence, tlog=ctx.tlog, speed_min_m_s=ctx.limits.speed_min_m_s,
-                                        speed_max_m_s=ctx.limits.speed_max_m_s))
+    bridge = MavlinkBridge(BridgeConfig.for_link(ctx, ctx.address, ctx.mission_start_unix_s))
     try:
         bridge.start()
     except BaseException:

@@ -35,7 +35,7 @@ from cloverleaf.agents.transcription import (
 )
 from cloverleaf.kernel.collocation import simpson_weights
 from cloverleaf.kernel.config import PlannerConfig, Weights
-from cloverleaf.kernel.models import NU, NX, Camera, Surrogate, smooth_min
+from cloverleaf.kernel.models import NU, NX, Camera, Limits, Surrogate, smooth_min
 from cloverleaf.kernel.plan import Plan, TargetTrack
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,8 @@ class NlpInstance:
     lam: tuple[np.ndarray, np.ndarray] | None
     turns: int
     x0: np.ndarray
+    lbg: np.ndarray | None = None  # the constraint rows' bounds, when limits override the built ones
+    ubg: np.ndarray | None = None
 
 
 # The vehicle's constants in the parameter vector: grid step, altitude, the two control
@@ -93,10 +95,10 @@ class Planner:
         self._last_lam: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- construction ---------------------------------------------------------------
-    def _constants(self, n_peers: int | None = None, holdable: float = 0.0) -> np.ndarray:
+    def _constants(self, n_peers: int | None = None, holdable: float = 0.0, limits: Limits | None = None) -> np.ndarray:
         """Per-vehicle numbers that enter the NLP as parameters, so that one compiled
         NLP serves every vehicle with the same grid and slot count."""
-        c, lim = self.cfg, self.cfg.limits
+        c, lim = self.cfg, limits or self.cfg.limits
         # The overlap incentive with two or more peers flying. With one, the team minimum
         # staggers the passes as long as no aircraft can hold the target alone (paper case
         # 4); as the wind (or the target) lets one hold it, the pair weight takes over.
@@ -143,19 +145,13 @@ class Planner:
 
         dec = ca.veccat(X_free, U)
         par = ca.veccat(x0, tracks, wind, peers, k) if pull is None else ca.veccat(x0, tracks, wind, peers, k, pull)
-        rows, self.lbg, self.ubg = list(tr.defects), np.zeros(NX * n), np.zeros(NX * n)
+        rows = list(tr.defects)
         if cfg.midpoint_speed_limits:
-            mid, lo, hi = midpoint_speed_limits(tr.midpoints, cfg.limits)
-            rows += mid
-            self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
-        rate_rows, lo, hi = bank_rate_limits(U, seg, cfg.limits)
-        if rate_rows:
-            rows += rate_rows
-            self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
+            rows += midpoint_speed_limits(tr.midpoints, cfg.limits)[0]
+        rows += bank_rate_limits(U, seg, cfg.limits)[0]
         if cfg.segment_speed_limits:
-            seg_rows, lo, hi = segment_speed_limits(ca.horzcat(x0, X_free), U, seg, cfg.limits)
-            rows += seg_rows
-            self.lbg, self.ubg = np.concatenate([self.lbg, lo]), np.concatenate([self.ubg, hi])
+            rows += segment_speed_limits(ca.horzcat(x0, X_free), U, seg, cfg.limits)[0]
+        self.lbg, self.ubg = self.row_bounds(cfg.limits)
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
         what = (f"the planner ({cfg.n_segments} segments over {cfg.horizon_s:g} s, {cfg.samples_per_segment} "
                 f"samples each, {cfg.n_targets} target(s))")
@@ -166,9 +162,34 @@ class Planner:
         self.constraints_fn = ca.Function("g", [dec, par], [ca.veccat(*rows)])  # within [lbg, ubg]
 
         # veccat stacks column by column: nodes 1..n's states, then every node's control.
-        (lb_x, ub_x), (lb_u, ub_u) = state_bounds(cfg.limits, n), control_bounds(cfg.limits, cfg.n_nodes)
-        self._lbw = np.concatenate([lb_x, lb_u])
-        self._ubw = np.concatenate([ub_x, ub_u])
+        self._lbw, self._ubw = self.variable_bounds(cfg.limits)
+
+    def variable_bounds(self, lim: Limits) -> tuple[np.ndarray, np.ndarray]:
+        """lbw/ubw: nodes 1..n's states, then every node's control (veccat's order)."""
+        (lb_x, ub_x), (lb_u, ub_u) = state_bounds(lim, self.cfg.n_segments), control_bounds(lim, self.cfg.n_nodes)
+        return np.concatenate([lb_x, lb_u]), np.concatenate([ub_x, ub_u])
+
+    def row_bounds(self, lim: Limits) -> tuple[np.ndarray, np.ndarray]:
+        """lbg/ubg in the rows' order: the defects, then the speed and bank-rate rows that are built."""
+        cfg, n = self.cfg, self.cfg.n_segments
+        lo, hi = [np.zeros(NX * n)], [np.zeros(NX * n)]
+        if cfg.midpoint_speed_limits:
+            lo.append(np.full(n, lim.speed_min_m_s))
+            hi.append(np.full(n, lim.speed_max_m_s))
+        if math.isfinite(cfg.limits.bank_rate_max_rad_s):  # the rows exist only for a finite built rate
+            lo.append(np.full(n, -lim.bank_rate_max_rad_s))
+            hi.append(np.full(n, lim.bank_rate_max_rad_s))
+        if cfg.segment_speed_limits:
+            lo.append(np.full(n, lim.speed_min_m_s))
+            hi.append(np.full(n, lim.speed_max_m_s))
+        return np.concatenate(lo), np.concatenate(hi)
+
+    def within(self, limits: Limits | None) -> Limits | None:
+        """`limits` as this NLP can take them per solve: speeds, acceleration and bank; the
+        roll rate stays the built one (its rows exist or not). None: the built limits."""
+        if limits is None or limits == self.cfg.limits:
+            return None
+        return replace(limits, bank_rate_max_rad_s=self.cfg.limits.bank_rate_max_rad_s)
 
     # -- per-cycle ------------------------------------------------------------------
     def peer_profile(self, t0_s: float, peer_plans: Sequence[Plan], tracks: Sequence[TargetTrack]) -> np.ndarray:
@@ -197,9 +218,12 @@ class Planner:
         peer_plans: Sequence[Plan] = (),
         warm: Plan | None = None,
         pull: Sequence[float] | None = None,
+        limits: Limits | None = None,
     ) -> NlpInstance:
-        """The numbers of one solve: guess, parameters, bounds (also used by benchmarks)."""
+        """The numbers of one solve: guess, parameters, bounds (also used by benchmarks);
+        `limits` (e.g. the autopilot's, `within`) replace the built limits for this solve."""
         cfg = self.cfg
+        lim = self.within(limits)
         if len(tracks) != cfg.n_targets:
             raise ValueError(f"planner built for {cfg.n_targets} targets, got {len(tracks)}")
         x0, turns = unwrap_heading(x0)
@@ -211,14 +235,15 @@ class Planner:
         xs[0] = x0
         track_par = np.array([[*tr.position_at(t0_s), *tr.vel_ne_m_s] for tr in tracks], dtype=float)
         parts = [x0, track_par.ravel(), wind_ne, self.peer_profile(t0_s, peer_plans, tracks).T.ravel(),
-                 self._constants(len(peer_plans), holdability(tracks, wind_ne, cfg.limits.speed_min_m_s))]
+                 self._constants(len(peer_plans), holdability(tracks, wind_ne, (lim or cfg.limits).speed_min_m_s), lim)]
         if cfg.n_targets > 1:
             parts.append(np.ones(cfg.n_targets) if pull is None else np.asarray(pull, dtype=float))
         par = np.concatenate(parts)
-        lbw, ubw = self._lbw.copy(), self._ubw.copy()
+        lbw, ubw = (self._lbw.copy(), self._ubw.copy()) if lim is None else self.variable_bounds(lim)
         w0 = np.clip(np.concatenate([xs[1:].ravel(), us.ravel()]), lbw, ubw)
         lam = self._last_lam if warm is not None else None
-        return NlpInstance(w0, par, lbw, ubw, lam, turns, x0)
+        lbg, ubg = (None, None) if lim is None else self.row_bounds(lim)
+        return NlpInstance(w0, par, lbw, ubw, lam, turns, x0, lbg, ubg)
 
     def solve(
         self,
@@ -229,17 +254,20 @@ class Planner:
         peer_plans: Sequence[Plan] = (),
         warm: Plan | None = None,
         pull: Sequence[float] | None = None,
+        limits: Limits | None = None,
     ) -> PlanResult:
         """Plan from state x0 at mission time t0_s; `warm=None` is a cold start; `pull` the
-        distance pull per target (several targets; default: all alike)."""
+        distance pull per target (several targets; default: all alike); `limits` the
+        envelope of this solve (default: the built one)."""
         x0 = np.asarray(x0, dtype=float)
         t_nodes = t0_s + np.arange(self.cfg.n_nodes) * self.cfg.seg_s
         wind_ne = np.asarray(wind_ne, dtype=float)
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(wind_ne))):
             return self._failed("non-finite initial state or wind", 0.0, np.nan_to_num(x0), t_nodes,
                                 np.nan_to_num(wind_ne))
-        inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm, pull)
-        args: dict[str, Any] = dict(x0=inst.w0, p=inst.par, lbx=inst.lbw, ubx=inst.ubw, lbg=self.lbg, ubg=self.ubg)
+        inst = self.instance(x0, t0_s, tracks, wind_ne, peer_plans, warm, pull, limits)
+        lbg, ubg = (self.lbg, self.ubg) if inst.lbg is None else (inst.lbg, inst.ubg)
+        args: dict[str, Any] = dict(x0=inst.w0, p=inst.par, lbx=inst.lbw, ubx=inst.ubw, lbg=lbg, ubg=ubg)
         if inst.lam is not None:
             args.update(lam_x0=inst.lam[0], lam_g0=inst.lam[1])
         out = self.solvers.solve(inst.lam is not None, **args)

@@ -207,9 +207,9 @@ def test_bridge_reports_rejected_commands(vehicle):
         bridge.start()
         bridge._command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, 99.0, -1)
         deadline = time.monotonic() + 3
-        while not bridge.rejected and time.monotonic() < deadline:
+        while not bridge.commands.rejected and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert bridge.rejected and "rejected" in bridge.health().note
+        assert bridge.commands.rejected and "rejected" in bridge.health().note
     finally:
         bridge.close()
 
