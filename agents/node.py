@@ -21,6 +21,7 @@ import numpy as np
 from cloverleaf.agents.clock import make_clock
 from cloverleaf.agents.clockwatch import ClockWatch
 from cloverleaf.agents.config import AgentConfig
+from cloverleaf.agents.envelope import EnvelopeWatch
 from cloverleaf.agents.faults import PlanFaults
 from cloverleaf.agents.link import VehicleLink
 from cloverleaf.agents.peers import PeerBook
@@ -76,6 +77,7 @@ class AgentNode:
         self.targets = TargetBook(cfg.vehicle_id, cfg.targets, cfg.estimation, self.log)
         self.pilot = PilotWatch(cfg.vehicle_id, self.log)  # has the pilot taken the vehicle?
         self.clocks = ClockWatch(cfg.vehicle_id, self.log)  # do our peers' clocks agree with ours?
+        self.envelope = EnvelopeWatch(cfg.vehicle_id, cfg.planner.limits, self.log)  # the autopilot's limits?
         self.finished = False
         self.own_plans: dict[tuple[int, int], Plan] = {}
         self._last_plan_bytes: bytes | None = None
@@ -180,6 +182,7 @@ class AgentNode:
             state=state, replans=st.replans, failed_solves=st.failed_solves, fallbacks=st.fallbacks,
             safe_loiters=st.safe_loiters, unconverged=st.unconverged,
             dropped_messages=self.dropped, late_peer_plans=self.peers.late_plans, refused=self.refused(),
+            commands=self.link.health().commands,
             events=tuple(self.peers.events) if final else (),
             solve_ms=np.array(st.solve_times_s) * 1e3 if final else np.zeros(0),
             iterations=np.array(st.iterations, dtype=float) if final else np.zeros(0),
@@ -261,7 +264,9 @@ class AgentNode:
             if st is not None and (self.state is None or st.t_s > self.state.t_s):
                 self.state = st
                 self.targets.check(st.t_s)
-            if self.pilot.update(self.link.health(), self.state.t_s if self.state else 0.0):
+            health, t_now = self.link.health(), self.state.t_s if self.state else 0.0
+            self.agent.limits = self.envelope.update(health.limits, t_now)  # from the next replan
+            if self.pilot.update(health, t_now):
                 self.publish_status(self._state_name())
                 last_status = time.monotonic()
             if self.pilot.released:

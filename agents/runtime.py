@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from cloverleaf.agents.central import CentralPlanner, JointResult
 from cloverleaf.agents.planner import Planner, PlanResult
 from cloverleaf.kernel.config import PlannerConfig
-from cloverleaf.kernel.models import V, rk4_step
+from cloverleaf.kernel.models import Limits, V, rk4_step
 from cloverleaf.kernel.plan import Plan, TargetTrack
 from cloverleaf.kernel.stats import SolveStats
 
@@ -34,6 +35,7 @@ class PlanningAgent:
         self.stats = SolveStats()
         self.consecutive_failures = 0
         self.loitering = False
+        self.limits: Limits | None = None  # the next solves' envelope when stricter than cfg's (an autopilot's)
 
     def replan(
         self,
@@ -48,7 +50,7 @@ class PlanningAgent:
         `pull`: the distance pull per target (several targets: towards the assigned one)."""
         # after a failed solve, start cold: a warm start from an ever older plan keeps failing
         warm = self.last_good if self.consecutive_failures == 0 else None
-        res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=warm, pull=pull)
+        res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=warm, pull=pull, limits=self.limits)
         self.last_result = res
         self.stats.replans += 1
         self.stats.solve_times_s.append(res.solve_time_s)
@@ -70,7 +72,8 @@ class PlanningAgent:
             self.loitering = True
             log.warning("%s t=%.1fs %d failed solves in a row and no good plan left: safe loiter",
                         self.vehicle_id, t0_s, self.consecutive_failures)
-            return loiter_plan(np.nan_to_num(x0), t0_s, res.plan.t_s - res.plan.t_s[0], wind_ne, self.cfg)
+            cfg = self.cfg if self.limits is None else replace(self.cfg, limits=self.limits)
+            return loiter_plan(np.nan_to_num(x0), t0_s, res.plan.t_s - res.plan.t_s[0], wind_ne, cfg)
         log.warning("%s t=%.1fs solve failed (%s) and no good plan covers the next %.1fs; "
                     "flying the unconverged iterate (max defect %.3g)",
                     self.vehicle_id, t0_s, res.status, self.replan_s, res.max_defect)
@@ -81,7 +84,7 @@ class PlanningAgent:
         """After a solve with peers' plans failed: the same solve without them, cold. If it
         succeeds, a peer's plan made the solve fail (the caller stops fusing it) and its plan
         is flown instead of the fallback; the replan's solve time includes both solves."""
-        res = self.planner.solve(x0, t0_s, tracks, wind_ne, (), warm=None, pull=pull)
+        res = self.planner.solve(x0, t0_s, tracks, wind_ne, (), warm=None, pull=pull, limits=self.limits)
         if self.stats.solve_times_s:
             self.stats.solve_times_s[-1] += res.solve_time_s
         if not res.success:

@@ -55,6 +55,9 @@ def format_summary(summary: dict[str, Any]) -> str:
             lines += [f"    {tid}: coverage {tw['coverage']:.3f} overlap {tw['overlap']:.3f}"
                       for tid, tw in w["targets"].items()]
     lines += refused_lines(summary.get("refused"))
+    lines += [f"  {vid} autopilot commands: sent {c.get('sent', 0)}, acked {c.get('acked', 0)}, refused "
+              f"{c.get('refused', 0)}, unanswered {c.get('unanswered', 0)}"
+              for vid, c in summary.get("commands", {}).items()]
     lines += _vehicle_lines(summary.get("mesh", {}))
     return "\n".join(lines)
 

@@ -196,7 +196,7 @@ def _refused(name: str, v: Any) -> tuple[tuple[str, int], ...]:
 HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 # Fields added after version 1 was first published: absent in old messages, so optional.
 OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int,
-                                                     "refused": _refused},
+                                                     "refused": _refused, "commands": _refused},
                                           "plan": {"sent_unix_s": _float, "estimates": _estimates},
                                           "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
 

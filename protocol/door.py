@@ -31,6 +31,7 @@ RESYNC_AFTER = 3
 SEQ_PER_S = 1000.0  # no sender publishes faster than this, so its counter cannot be larger
 SEQ_SLACK = 1_000_000  # start-up: agents count status messages while they wait for the mission
 WIND_MAX_M_S = 100.0
+MAX_COMMANDS_PER_S = 100.0  # a bridge confirms a few commands a second; far more is no link
 PLAN_SPAN_MAX_S = 600.0  # no plan looks further ahead than this
 
 
@@ -116,6 +117,8 @@ class Door:
             counts = (msg.replans, msg.failed_solves, msg.fallbacks, msg.safe_loiters, msg.unconverged)
             if max(counts) > b.duration_s / b.replan_s * 10 + 100:
                 return "status counts more replans than the mission has"
+            if any(n < 0 or n > (b.duration_s + BEHIND_S) * MAX_COMMANDS_PER_S for _k, n in msg.commands):
+                return "status counts more commands than a link can send"
         return None
 
     # -- one fact each --------------------------------------------------------------

@@ -126,6 +126,8 @@ class StatusMsg:
     safe_loiters: int = 0  # replans that gave up on the optimiser and flew the safe loiter
     unconverged: int = 0  # replans that flew a failed solve's iterate (no good plan left)
     refused: tuple[tuple[str, int], ...] = ()  # messages this agent dropped, by reason (protocol.inbox)
+    # its autopilot link's commands: sent, acked, refused, unanswered (empty without an autopilot)
+    commands: tuple[tuple[str, int], ...] = ()
 
 
 Message = PlanMsg | StateMsg | TargetMsg | TickMsg | StatusMsg

@@ -245,6 +245,7 @@ class SimNode:
             refused["release contradicted by a later plan"] = self.agents.contradicted_releases
         x.sim_refused = dict(sorted(refused.items()))
         x.agent_refused = {v: dict(st.refused) for v, st in self.agents.status.items()}
+        x.commands = {v: dict(st.commands) for v, st in self.agents.status.items() if st.commands} or None
         if self.world.t_s < self.scenario.duration_s - 0.5 * self.scenario.step_s:  # stopped before its duration
             x.completed, x.ended_at_s = False, round(self.world.t_s, 3)
             x.stop_reason = self.stop_reason or "stopped early"

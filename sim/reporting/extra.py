@@ -37,6 +37,9 @@ class RunExtra:
     agent_dropped_messages: dict[str, int | None] | None = None
     sim_refused: dict[str, int] | None = None  # what the simulator dropped, by reason (protocol.inbox)
     agent_refused: dict[str, dict[str, int]] | None = None  # each agent's, from its last status
+    # each agent's autopilot commands {sent, acked, refused, unanswered}, from its last status
+    # (only agents flying through an autopilot link)
+    commands: dict[str, dict[str, int]] | None = None
     # ... where the mission stopped, when it stopped before its duration (unset: it completed,
     # as in every record older than these fields)
     completed: bool | None = None
@@ -70,7 +73,7 @@ class RunExtra:
         footprint errors and flight model in the summary, the membership events in their
         own block); of the vehicle events only the modes and heartbeats (the commands stay
         in the record)."""
-        own = ("footprint_err_m", "flight_model", "membership_observed", "vehicle_events")
+        own = ("footprint_err_m", "flight_model", "membership_observed", "vehicle_events", "commands")
         out = {k: v for k, v in self.to_dict().items() if k not in own}
         out["vehicle_modes"] = {v: {"modes": e["modes"], "heartbeats": e["heartbeats"]}
                                 for v, e in (self.vehicle_events or {}).items()}

@@ -121,4 +121,6 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
         out["window"] = _window(rec, all_views, window)
     if rec.extra.sim_refused is not None:  # a run over the mesh: what each process refused, by reason
         out["refused"] = {"sim": rec.extra.sim_refused, **(rec.extra.agent_refused or {})}
+    if rec.extra.commands:  # agents flying through autopilots: their commands, confirmed or not
+        out["commands"] = rec.extra.commands
     return out
