@@ -92,6 +92,10 @@ class CommandTracker:
                 self._say(f"unanswered {name}", now, "%s: %s unanswered (no COMMAND_ACK within %.1f s)", name,
                           self.ack_timeout_s)
 
+    def unanswered_since(self) -> float | None:
+        """When the first command unanswered since the last ACK was sent."""
+        return min(self._streak) if self._streak else None
+
     def deaf(self, now: float) -> bool:
         """The autopilot has answered none of the commands of the last `deaf_after_s`."""
         return len(self._streak) >= DEAF_AFTER_N and now - min(self._streak) >= self.deaf_after_s
@@ -124,6 +128,7 @@ class ConfirmedCommands:
         self._lock = threading.Lock()
         self.last_sent = 0.0  # monotonic time of the last command that has an ACK
         self.deaf = False
+        self.deaf_since = self.deaf_at = self.engaged_at = 0.0  # the last change: first unanswered send, when
         self.rejected: list[str] = []  # "MAV_CMD_... MAV_RESULT_..." of every refusal
 
     @property
@@ -181,9 +186,14 @@ class ConfirmedCommands:
         with self._lock:
             self.tracker.expire(now)
             deaf = self.tracker.deaf(now)
+            since = self.tracker.unanswered_since()
         if deaf == self.deaf:
             return None
         self.deaf = deaf
+        if deaf:
+            self.deaf_since, self.deaf_at = since or now, now
+        else:
+            self.engaged_at = now
         if deaf:
             log.warning("%s: %s: released, the autopilot flies its guided point", self.vehicle_id,
                         self.tracker.note())

@@ -1,0 +1,51 @@
+"""A UDP proxy between a MAVLink client and a vehicle endpoint that can drop one direction:
+the client sends to `port` (udpout:127.0.0.1:PORT), the proxy forwards to the vehicle from
+one socket of its own, and the vehicle's answers go back to the client's last address.
+`drop_up` drops client → vehicle packets, `drop_down` vehicle → client; `up` keeps every
+forwarded client packet (bytes) for the test to parse."""
+
+import select
+import socket
+import threading
+
+
+class UdpProxy:
+    def __init__(self, vehicle_port: int, host: str = "127.0.0.1") -> None:
+        self.vehicle = (host, vehicle_port)
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind((host, 0))
+        self.port = self.front.getsockname()[1]
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.bind((host, 0))
+        self.client: tuple[str, int] | None = None
+        self.drop_up = threading.Event()
+        self.drop_down = threading.Event()
+        self.dropped_up = 0
+        self.up: list[bytes] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="udp-proxy")
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.front, self.back], [], [], 0.05)
+            for sock in ready:
+                try:
+                    data, addr = sock.recvfrom(65535)
+                except OSError:
+                    continue
+                if sock is self.front:
+                    self.client = addr
+                    if self.drop_up.is_set():
+                        self.dropped_up += 1
+                        continue
+                    self.up.append(data)
+                    self.back.sendto(data, self.vehicle)
+                elif self.client is not None and not self.drop_down.is_set():
+                    self.front.sendto(data, self.client)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.front.close()
+        self.back.close()
