@@ -2,13 +2,13 @@
 command id until its ACK comes, or until it times out.
 
 ArduPilot answers each COMMAND_LONG / COMMAND_INT with one COMMAND_ACK on the channel it
-came from (`GCS_MAVLINK::handle_command_long_packet` and `handle_command_int_packet` in
+came from (`GCS_MAVLINK::handle_command_long` and `handle_command_int` in
 libraries/GCS_MAVLink/GCS_Common.cpp), its MAVLink2 target_system/target_component set to
 the sender; SET_ATTITUDE_TARGET has none. A refused command (any result but ACCEPTED or
 IN_PROGRESS) and an unanswered one are counted and logged by name, one line per kind per
-`LOG_EVERY_S` at most. When the commands of the last `deaf_after_s` all went unanswered
-(two at least), the autopilot is not hearing us (a broken uplink, or signing it enforces
-and we do not meet): `deaf` is True until any ACK comes back. Pure bookkeeping on the
+`LOG_EVERY_S` at most. When a command timed out `deaf_after_s` after it was sent and none
+sent since has been answered (two commands at least), the autopilot is not hearing us (a
+broken uplink, or signing it enforces and we do not meet): `deaf` until any ACK comes back. Pure bookkeeping on the
 caller's clock; `ConfirmedCommands` sends through the connection.
 """
 
@@ -97,8 +97,13 @@ class CommandTracker:
         return min(self._streak) if self._streak else None
 
     def deaf(self, now: float) -> bool:
-        """The autopilot has answered none of the commands of the last `deaf_after_s`."""
-        return len(self._streak) >= DEAF_AFTER_N and now - min(self._streak) >= self.deaf_after_s
+        """The autopilot has answered none of the commands of the last `deaf_after_s`: one timed
+        out that long ago, and at least one more has been sent since without an answer."""
+        if not self._streak or now - min(self._streak) < self.deaf_after_s:
+            return False
+        first = min(self._streak)
+        waiting = sum(1 for times in self._pending.values() for t in times if t > first)
+        return len(self._streak) + waiting >= DEAF_AFTER_N
 
     def note(self) -> str:
         return (f"autopilot not acknowledging commands: {len(self._streak)} unanswered, "
