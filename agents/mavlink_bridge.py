@@ -115,8 +115,9 @@ class MavlinkBridge:
         """Expire unanswered commands, follow whether the autopilot hears us, keep asking it."""
         if self.commands.check(now):
             self._plan = None  # gone deaf: a stale plan must not resume by itself, the agent replans first
-        if self._commanding():
-            self.commands.probe(now, self._last_speed_cmd[1] if self._last_speed_cmd else None)
+        if self._commanding():  # the speed again, within the limits as they are now
+            last, lo, hi = self._last_speed_cmd, self.cfg.speed_min_m_s, self.cfg.speed_max_m_s
+            self.commands.probe(now, None if last is None else self.params.clamp_speed(last[1], lo, hi))
         self.params.ask(self.mav, now)
 
     # -- telemetry ------------------------------------------------------------------

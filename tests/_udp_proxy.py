@@ -2,11 +2,14 @@
 the client sends to `port` (udpout:127.0.0.1:PORT), the proxy forwards to the vehicle from
 one socket of its own, and the vehicle's answers go back to the client's last address.
 `drop_up` drops client → vehicle packets, `drop_down` vehicle → client; `up` keeps every
-forwarded client packet (bytes) for the test to parse."""
+forwarded client packet as (unix time, bytes) for the test to parse (`sent`)."""
 
 import select
 import socket
 import threading
+import time
+
+from pymavlink import mavutil
 
 
 class UdpProxy:
@@ -21,7 +24,7 @@ class UdpProxy:
         self.drop_up = threading.Event()
         self.drop_down = threading.Event()
         self.dropped_up = 0
-        self.up: list[bytes] = []
+        self.up: list[tuple[float, bytes]] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True, name="udp-proxy")
         self._thread.start()
@@ -39,10 +42,21 @@ class UdpProxy:
                     if self.drop_up.is_set():
                         self.dropped_up += 1
                         continue
-                    self.up.append(data)
+                    self.up.append((time.time(), data))
                     self.back.sendto(data, self.vehicle)
                 elif self.client is not None and not self.drop_down.is_set():
                     self.front.sendto(data, self.client)
+
+    def sent(self, kind: str) -> list[tuple[float, object]]:
+        """(unix time, message) of every forwarded client message of type `kind`."""
+        parser = mavutil.mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        out = []
+        for t, data in list(self.up):
+            for msg in parser.parse_buffer(data) or []:
+                if msg.get_type() == kind:
+                    out.append((t, msg))
+        return out
 
     def close(self) -> None:
         self._stop.set()
