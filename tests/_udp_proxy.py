@@ -2,7 +2,9 @@
 the client sends to `port` (udpout:127.0.0.1:PORT), the proxy forwards to the vehicle from
 one socket of its own, and the vehicle's answers go back to the client's last address.
 `drop_up` drops client → vehicle packets, `drop_down` vehicle → client; `up` keeps every
-forwarded client packet as (unix time, bytes) for the test to parse (`sent`)."""
+forwarded client packet as (unix time, bytes) for the test to parse (`sent`); `gps_unix_s`
+is the vehicle's newest SYSTEM_TIME (its GPS time, the mission's clock), 0 before one, and
+`gps_offset_s` the host clock less it at receipt (host time of a GPS time: add it)."""
 
 import select
 import socket
@@ -25,6 +27,10 @@ class UdpProxy:
         self.drop_down = threading.Event()
         self.dropped_up = 0
         self.up: list[tuple[float, bytes]] = []
+        self.gps_unix_s = self.gps_offset_s = 0.0
+        self.dropped: list[tuple[float, bytes]] = []
+        self._down = mavutil.mavlink.MAVLink(None)
+        self._down.robust_parsing = True
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True, name="udp-proxy")
         self._thread.start()
@@ -41,18 +47,24 @@ class UdpProxy:
                     self.client = addr
                     if self.drop_up.is_set():
                         self.dropped_up += 1
+                        self.dropped.append((time.time(), data))
                         continue
                     self.up.append((time.time(), data))
                     self.back.sendto(data, self.vehicle)
-                elif self.client is not None and not self.drop_down.is_set():
-                    self.front.sendto(data, self.client)
+                else:
+                    for msg in self._down.parse_buffer(data) or []:
+                        if msg.get_type() == "SYSTEM_TIME" and msg.time_unix_usec:
+                            self.gps_unix_s = msg.time_unix_usec / 1e6
+                            self.gps_offset_s = time.time() - self.gps_unix_s
+                    if self.client is not None and not self.drop_down.is_set():
+                        self.front.sendto(data, self.client)
 
-    def sent(self, kind: str) -> list[tuple[float, object]]:
-        """(unix time, message) of every forwarded client message of type `kind`."""
+    def sent(self, kind: str, dropped: bool = False) -> list[tuple[float, object]]:
+        """(unix time, message) of every forwarded (or dropped) client message of type `kind`."""
         parser = mavutil.mavlink.MAVLink(None)
         parser.robust_parsing = True
         out = []
-        for t, data in list(self.up):
+        for t, data in list(self.dropped if dropped else self.up):
             for msg in parser.parse_buffer(data) or []:
                 if msg.get_type() == kind:
                     out.append((t, msg))
