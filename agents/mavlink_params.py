@@ -95,7 +95,8 @@ class ParamLimits:
 
     def clamp_speed(self, speed: float, lo: float, hi: float) -> float:
         """Into [lo, hi] and the autopilot's band where it is stricter (ArduPlane denies a
-        DO_CHANGE_SPEED outside [AIRSPEED_MIN, AIRSPEED_MAX]: Plane::do_change_speed)."""
+        DO_CHANGE_SPEED outside [AIRSPEED_MIN, AIRSPEED_MAX]:
+        `Plane::do_change_speed`, ArduPlane/commands_logic.cpp)."""
         ap = self.limits()
         if ap is not None:
             a_lo, a_hi = max(lo, ap.speed_min_m_s or lo), min(hi, ap.speed_max_m_s or hi)

@@ -140,6 +140,7 @@ def test_a_deaf_autopilot_and_new_limits_in_a_two_aircraft_mission(scenario_dir,
     assert c2["unanswered"] >= 2 and c2["acked"] > 0 and c2["sent"] >= c2["acked"] + c2["unanswered"]
     assert rec.extra.commands["uav1"]["unanswered"] == 0
     summary = summarize(rec)
+    print([ln for ln in format_summary(summary).splitlines() if "autopilot commands" in ln])
     assert summary["commands"]["uav2"] == c2
     assert f"uav2 autopilot commands: sent {c2['sent']}, acked {c2['acked']}" in format_summary(summary)
 

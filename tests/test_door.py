@@ -122,3 +122,16 @@ def test_a_flood_on_one_key_is_cut_before_the_queue(bounds):
     inbox.put(keys.tick(), encode(samples()["tick"]))  # another key is not crowded out
     assert inbox.refused["rate limit"] > 4000 and inbox.refused["queue full"] == 0
     assert inbox._queue.qsize() < 1000
+
+
+def test_a_status_counting_more_commands_than_a_link_can_send_is_refused(bounds):
+    from cloverleaf.protocol.codec import decode, encode
+
+    st = dataclasses.replace(samples()["status"], commands=(("sent", 120), ("acked", 110), ("refused", 2),
+                                                            ("unanswered", 8)))
+    assert decode(encode(st)).commands == st.commands  # round trip, as `refused` was added
+    assert refused(bounds, st) is None
+    assert refused(bounds, dataclasses.replace(st, commands=(("sent", 10**12),))) == \
+        "status counts more commands than a link can send"
+    assert refused(bounds, dataclasses.replace(st, commands=(("sent", -1),))) == \
+        "status counts more commands than a link can send"
