@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 # REQUEST_MESSAGE for GPS time. SET_ATTITUDE_TARGET, the stream, has no ACK; without this a
 # deaf autopilot would go unnoticed for as long as the speed holds, and a hearing one again too.
 CONFIRM_EVERY_S = 1.0
+STALL_S = 0.5  # the reader checks every 0.1 s or faster; a longer gap is the process, not the autopilot
 LOG_EVERY_S = 10.0  # repeated refusals or timeouts of one command: one log line this often
 DEAF_AFTER_N = 2  # one lost ACK on a lossy radio is not a deaf autopilot
 
@@ -79,6 +80,14 @@ class CommandTracker:
             self.last_refused = f"{name} {result_name}"
             self._say(f"refused {name} {result_name}", now, "%s: the autopilot refused %s: %s", name, result_name)
         return True
+
+    def stalled(self, gap_s: float) -> None:
+        """The reader could not read for `gap_s` (a busy process): the ACKs may be waiting in
+        the socket, so that time does not count against the commands."""
+        for times in self._pending.values():
+            for k in range(len(times)):
+                times[k] += gap_s
+        self._streak = [t + gap_s for t in self._streak]
 
     def expire(self, now: float) -> None:
         """Count the commands older than the ACK timeout as unanswered."""
@@ -134,6 +143,7 @@ class ConfirmedCommands:
         self.last_sent = 0.0  # monotonic time of the last command that has an ACK
         self.deaf = False
         self.deaf_since = self.deaf_at = self.engaged_at = 0.0  # the last change: first unanswered send, when
+        self._checked: float | None = None
         self.rejected: list[str] = []  # "MAV_CMD_... MAV_RESULT_..." of every refusal
 
     @property
@@ -189,6 +199,9 @@ class ConfirmedCommands:
         """Expire what is unanswered; True/False when the autopilot has just gone deaf / hears us
         again, None when that has not changed."""
         with self._lock:
+            if self._checked is not None and now - self._checked > STALL_S:
+                self.tracker.stalled(now - self._checked)
+            self._checked = now
             self.tracker.expire(now)
             deaf = self.tracker.deaf(now)
             since = self.tracker.unanswered_since()

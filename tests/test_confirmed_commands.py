@@ -123,3 +123,20 @@ def test_an_ack_addressed_to_another_client_is_not_ours():
     cc.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, 20.0, -1)
     cc.on_ack(ack(M.MAV_RESULT_DENIED, (0, 0)), 1)  # MAVLink1: no target fields, taken as ours
     assert cc.counts.refused == 1 and cc.rejected == ["MAV_CMD_DO_CHANGE_SPEED MAV_RESULT_DENIED"]
+
+
+def test_a_reader_that_could_not_read_does_not_blame_the_autopilot():
+    mav = SimpleNamespace(peer=(1, 1), command_long=lambda *a: None, send=lambda *a: None)
+    cc = ConfirmedCommands(mav, "uav1", 1.5, 2.0)
+    t0 = time.monotonic()
+    cc.check(t0)
+    cc.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, 20.0, -1)
+    cc.command_long(M.MAV_CMD_REQUEST_MESSAGE, 2)
+    assert cc.check(t0 + 5.0) is None  # 5 s without a check: a stalled process, not a deaf autopilot
+    assert cc.counts.unanswered == 0
+    for k in range(1, 11):  # checked on time from now on: the ACKs had their 1.5 s after the stall
+        cc.check(t0 + 5.0 + 0.1 * k)
+    assert cc.counts.unanswered == 0
+    for k in range(11, 21):
+        cc.check(t0 + 5.0 + 0.1 * k)
+    assert cc.counts.unanswered == 2
