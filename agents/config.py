@@ -64,7 +64,8 @@ class BridgeConfig:
     speed_min_m_s: float = 11.176  # the plan's cubic may overshoot its node bounds a little
     speed_max_m_s: float = 26.822
     # confirmed commands (agents.mavlink_commands): a command unanswered after ack_timeout_s is
-    # counted; an autopilot that answered none for deaf_after_s (two at least) is not hearing us
+    # counted; one unanswered for deaf_after_s, with none answered since (two commands at least),
+    # is an autopilot not hearing us
     ack_timeout_s: float = 1.5
     deaf_after_s: float = 2.0
     param_refresh_s: float = 10.0  # read the limit parameters again this often (a lost PARAM_VALUE)
