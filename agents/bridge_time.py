@@ -45,6 +45,8 @@ class TimeHandling:
     _plan: Any
     _last_speed_cmd: tuple[float, float] | None
 
+    commands: Any  # agents.mavlink_commands.ConfirmedCommands
+
     def _command_long(self, cmd: int, p1: float = 0, p2: float = 0, p3: float = 0) -> None: ...
 
     def _init_time(self) -> None:
@@ -58,13 +60,7 @@ class TimeHandling:
     def _request_streams(self) -> None:
         """At start, and again after a reboot (an autopilot forgets SET_MESSAGE_INTERVAL)."""
         self._streams_asked_at = time.monotonic()
-        interval_us = 1e6 / self.cfg.telemetry_hz
-        for mid in (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_VFR_HUD,
-                    M.MAVLINK_MSG_ID_HEARTBEAT):  # heartbeats at this rate: a mode change is seen at once
-            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval_us)
-        for mid in (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME):
-            self._command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6)
-        self._command_long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_SYSTEM_TIME)
+        self.commands.ask_streams(self.cfg.telemetry_hz)
 
     @property
     def time_valid(self) -> bool:
