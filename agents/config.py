@@ -43,6 +43,10 @@ class AgentConfig:
         return self.team.index(self.vehicle_id)
 
 
+MISSION_START_NEEDED = ("the mavlink link needs the mission's start time (--mission-start, or start_utc in the "
+                        "mission file): mission time is UTC less the start, the same for the whole team")
+
+
 @dataclass(frozen=True, kw_only=True)
 class BridgeConfig:
     connection: str

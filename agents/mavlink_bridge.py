@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from cloverleaf.agents.bridge_time import TimeHandling
-from cloverleaf.agents.config import BridgeConfig
+from cloverleaf.agents.config import MISSION_START_NEEDED, BridgeConfig
 from cloverleaf.agents.link import LinkContext, LinkHealth
 from cloverleaf.agents.mavlink_commands import ConfirmedCommands
 from cloverleaf.agents.mavlink_params import ParamLimits
@@ -289,8 +289,7 @@ def open_link(ctx: LinkContext) -> MavlinkBridge:
     if not ctx.address:
         raise ValueError("the mavlink link needs a connection string (e.g. udpout:127.0.0.1:14561)")
     if ctx.mission_start_unix_s is None:
-        raise ValueError("the mavlink link needs the mission's start time (--mission-start, or start_utc in the "
-                         "mission file): mission time is UTC less the start, the same for the whole team")
+        raise ValueError(MISSION_START_NEEDED)
     bridge = MavlinkBridge(BridgeConfig.for_link(ctx, ctx.address, ctx.mission_start_unix_s))
     try:
         bridge.start()

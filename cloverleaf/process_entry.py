@@ -158,12 +158,13 @@ def run_sim(s: SimSettings) -> int:
 
 
 def run_agent(s: AgentSettings) -> int:
-    from cloverleaf.agents.config import AgentConfig
+    from cloverleaf.agents.config import MISSION_START_NEEDED, AgentConfig
     from cloverleaf.agents.link import LinkContext
     from cloverleaf.coordinator.assignment import team_assigner
     from cloverleaf.processes import serve_agent
     from cloverleaf.protocol.door import Bounds
     from cloverleaf.protocol.keys import Keys
+    from cloverleaf.protocol.mavlink.connection import check_connection
     from cloverleaf.protocol.transport import Transport
 
     if not s.vehicle_id:
@@ -177,6 +178,10 @@ def run_agent(s: AgentSettings) -> int:
     team = tuple(v.id for v in scenario.vehicles)
     sysid = s.sysid if s.sysid is not None else team.index(s.vehicle_id) + 1
     key_file = check_key(s.signing_key)
+    if s.mavlink:  # what the link will refuse, refused now: before the wait for the network
+        check_connection(s.mavlink)
+        if mission_start(s.mission_start, scenario) is None:
+            raise ValueError(MISSION_START_NEEDED)
 
     def link_ctx(transport: Transport) -> LinkContext:
         return LinkContext.for_vehicle(scenario, s.vehicle_id, Keys(mesh.mission), transport, s.mavlink,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -44,6 +45,19 @@ def enum_name(enum: str, value: int) -> str:
 
 class LinkError(OSError):
     """The connection cannot be opened (one line: what and why)."""
+
+
+NETWORK_PREFIXES = ("udp", "tcp", "udpin:", "udpout:", "udpbcast:", "mcast:")
+
+
+def check_connection(connection: str) -> None:
+    """Refuse at once a serial connection whose device is not there (a process that then
+    waits for its network must not find that out only when the network appears)."""
+    if connection.startswith(NETWORK_PREFIXES) or ":" in connection.split(",", 1)[0]:
+        return
+    device = connection.split(",", 1)[0]
+    if not os.path.exists(device):
+        raise LinkError(f"cannot open MAVLink connection {connection!r}: no device {device}")
 
 
 class MavConnection:
