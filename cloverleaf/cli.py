@@ -22,10 +22,12 @@ from cloverleaf.kernel.extras import MissingExtra
 from cloverleaf.kernel.tables import ScenarioError
 from cloverleaf.process_settings import (
     GROUPS,
+    REBOOT_HELP,
     AgentSettings,
     SimSettings,
     TargetSettings,
     ViewSettings,
+    reboot_at,
     window,
 )
 from cloverleaf.view_command import add_view_parser
@@ -131,6 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="SIGSTOP the agent at mission time S: alive to the OS, silent on the mesh")
     faults.add_argument("--join", action="append", default=[], metavar="AGENT@S",
                         help="start the agent only at mission time S (a late joiner)")
+    faults.add_argument("--reboot", action="append", default=[], type=reboot_at, metavar="UAV@S:G",
+                        help=REBOOT_HELP)
     add_settings(faults, PlanFaultSettings, "faults__")
     launch.add_argument("--log-dir", metavar="DIR", help="keep each process's JSONL run log here (otherwise they "
                                                          "go with the work directory)")

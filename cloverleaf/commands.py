@@ -149,7 +149,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,
                        faults=faults, plan_faults=overrides(PlanFaultSettings, args, prefix="faults__"),
                        log_dir=args.log_dir, keep_workdir=args.keep_workdir, tls_dir=args.tls, field=args.field,
-                       target_file=args.target_file,
+                       target_file=args.target_file, reboots=tuple(args.reboot),
                        view=overrides(ViewSettings, args, prefix="view__"))
     try:
         record, failures = launch(cfg)

@@ -66,6 +66,7 @@ class LaunchConfig:
     view: ViewSettings = field(default_factory=ViewSettings)  # a `cloverleaf view` process (Foxglove, MCAP)
     target_file: str | None = None  # fixes from `cloverleaf target --file` instead of the simulator
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
+    reboots: tuple[tuple[str, float, float], ...] = ()  # simulated autopilot reboots (vehicle, at s, GPS gone s)
 
 
 ProcessSettings = SimSettings | AgentSettings | TargetSettings | ViewerSettings
@@ -136,6 +137,7 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
     sim = SimSettings(scenario=cfg.scenario, clock=cfg.clock, scheme=scheme, speed=cfg.speed,
                       run_record=str(record_file), events=True, event_log=str(logs / "sim.jsonl"),
                       join=tuple(sorted(late.items())), mavlink_ports=tuple(udp_ports), mission_start=start_text,
+                      reboot=cfg.reboots,
                       mesh=MeshSettings(mission=mission, listen=(endpoint,), tls=cfg.tls_dir))
     if cfg.field:  # autopilots powered up 40 s apart, stamping as ArduPlane does; the target on a rover
         sim = replace(sim, stamping="ardupilot", fixes=FixSettings(target_fixes="rover", rover_ports=(rover_port,)),

@@ -85,7 +85,10 @@ def run_sim(s: SimSettings) -> int:
     start = mission_start(s.mission_start, scenario, default_now=True)
     assert start is not None
     fleet = FleetOptions(host=s.mavlink_host, ports=ports, roll_tau_s=s.roll_tau_s, stamping=s.stamping,
-                         boot_s=_count(s.boot_s, "--boot-s", n), start_unix_s=start)
+                         boot_s=_count(s.boot_s, "--boot-s", n), start_unix_s=start, reboots=s.reboot)
+    unknown = sorted({vid for vid, _, _ in s.reboot} - {v.id for v in scenario.vehicles})
+    if unknown or (s.reboot and not ports):
+        raise ScenarioError(f"--reboot: {'no vehicle ' + ', '.join(unknown) if unknown else 'needs --link mavlink'}")
     f = s.fixes
     fixes = FixOptions(source=f.target_fixes, noise_m=f.fix_noise_m, rate_hz=f.fix_rate_hz, dropout=f.fix_dropout,
                        outages=f.fix_outages, rover_ports=_count(f.rover_ports, "--rover-ports", len(scenario.targets)),

@@ -53,6 +53,21 @@ def agent_at(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"expected AGENT@SECONDS, got {text!r}") from None
 
 
+def reboot_at(text: str) -> tuple[str, float, float]:
+    """"uav1@40:8": reboot uav1's autopilot at mission time 40 s, its GPS time gone for 8 s."""
+    vehicle, _, rest = text.partition("@")
+    at, _, gone = rest.partition(":")
+    try:
+        t, g = float(at), float(gone or 8.0)
+    except ValueError:
+        t = g = -1.0
+    if not vehicle or t < 0 or g < 0:
+        raise argparse.ArgumentTypeError(f"expected VEHICLE@SECONDS[:GPS_GONE_S], got {text!r}")
+    return vehicle, t, g
+
+
+REBOOT_HELP = ("reboot the vehicle's simulated autopilot at mission time S, as an in-flight watchdog reset: "
+               "boot clock from 0, no GPS time for G s (default 8) (repeatable; --link mavlink)")
 CLOCK_HELP = ("lockstep: the simulator waits for each cycle's plans (reproducible); "
               "realtime: wall clock x --speed, plans take effect when they arrive")
 START_HELP = ("the mission's start, the team's one time base: unix seconds or ISO 8601 "
@@ -137,6 +152,8 @@ class SimSettings:
     boot_s: tuple[float, ...] = setting((), parse=floats, metavar="S1,S2,...",
                                         help="each autopilot's uptime at mission start")
     mission_start: str | None = setting(None, metavar="UTC", help=START_HELP)
+    reboot: tuple[tuple[str, float, float], ...] = setting((), repeat=True, parse=reboot_at, metavar="UAV@S:G",
+                                                           help=REBOOT_HELP)
     fixes: FixSettings = field(default_factory=FixSettings)
     join: tuple[tuple[str, float], ...] = setting((), repeat=True, parse=agent_at, metavar="AGENT@S",
                                                   help="an agent that joins at mission time S: not waited for at the "

@@ -30,6 +30,7 @@ class FleetOptions:
     stamping: str = "lockstep"  # how the simulated autopilots stamp telemetry (sim.ardupilot.telemetry)
     boot_s: tuple[float, ...] = ()  # each autopilot's uptime at mission start (empty: all 0)
     start_unix_s: float = 0.0  # GPS time (UTC) at mission start, for SYSTEM_TIME
+    reboots: tuple[tuple[str, float, float], ...] = ()  # (vehicle, mission s, GPS time gone s): autopilot reboots
 
 
 class Fleet(Protocol):

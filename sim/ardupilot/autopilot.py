@@ -94,6 +94,18 @@ class Autopilot:
         self.forced_roll_t_s = t_s
         return None
 
+    def reboot(self, initial_mode: int, x: np.ndarray, cruise_m_s: float) -> None:
+        """An in-flight reboot: ArduPlane re-arms itself after a watchdog reset (it is the
+        only vehicle that does: ArduPilot issue 14054) and enters INITIAL_MODE
+        (Plane::init_ardupilot: set_mode_by_number(g.initial_mode), then the RC mode switch,
+        which the simulator has none of); guided point and roll override are forgotten, the
+        airspeed target is the cruise speed again."""
+        self.forced_roll_t_s = None
+        self.target_speed_m_s = float(np.clip(cruise_m_s, self.limits.speed_min_m_s, self.limits.speed_max_m_s))
+        self.mode = -1  # entering the mode afresh (LOITER and GUIDED take the point where they start)
+        if self.set_mode(initial_mode, x) is not None:
+            self.mode = MODES["FBWA"]
+
     def sense(self, roll_rad: float, pitch_rad: float, yaw_rad: float, alt_m: float, climb_m_s: float) -> None:
         """A flight model flies itself: what the autopilot reports is what it senses."""
         self.bank_rad, self.pitch_rad, self.yaw_rad = roll_rad, pitch_rad, yaw_rad

@@ -14,6 +14,7 @@ who announced itself with a heartbeat (system, component, type).
 from __future__ import annotations
 
 import logging
+import math
 import select
 import socket
 import time
@@ -57,6 +58,8 @@ class EndpointLog:
     modes: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, mode, "sys/comp")
     commands: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, command, "sys/comp")
     heartbeats: Counter[str] = field(default_factory=Counter)  # "sys/comp/TYPE" -> count
+    reboots: list[tuple[float, float]] = field(default_factory=list)  # (mission s, GPS time gone for s)
+    links: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, "lost"/"back", "host:port")
 
 
 @dataclass
@@ -90,6 +93,8 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         self.last_attitude_target_ms: int | None = None
         self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
         self._last_beat_wall = self._last_update_wall = 0.0
+        self.boot_zero_s = -self.stamping.boot_s  # the boot clock reads boot_s at mission start
+        self.gps_back_s = -math.inf
         self._x = np.zeros(4)
         self._t_s = 0.0
         self._wind = np.zeros(2)
@@ -141,6 +146,24 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         if self.peers and now - self._last_update_wall >= 1.0 and now - self._last_beat_wall >= 1.0:
             self._emit(M.MAVLINK_MSG_ID_HEARTBEAT)
 
+    def reboot(self, gps_gone_s: float = 8.0) -> None:
+        """Reboot the autopilot now, as an in-flight watchdog reset does: the boot clock
+        restarts from 0, SYSTEM_TIME has no GPS time (time_unix_usec 0) for `gps_gone_s`
+        mission seconds, stream rates fall back to their defaults (a reboot forgets
+        SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM), parameters, mission and home are kept.
+        The autopilot comes back armed in INITIAL_MODE (see `Autopilot.reboot`)."""
+        t = self._t_s
+        self.boot_zero_s, self.gps_back_s = t, t + max(0.0, float(gps_gone_s))
+        self.intervals_s = dict(DEFAULT_INTERVALS_S)
+        self.next_due_s = {mid: t for mid in self.intervals_s}
+        self.last_attitude_target_ms = self.last_attitude_ms = None  # stamps of the old boot
+        mode = self.mode_name
+        self.autopilot.reboot(int(self.params["INITIAL_MODE"]), self._x, float(self.params["AIRSPEED_CRUISE"]))
+        self.events.reboots.append((round(t, 3), float(gps_gone_s)))
+        self.events.modes.append((round(t, 3), self.mode_name, "reboot"))
+        log.warning("%s: autopilot rebooted at t=%.1f s (was %s, now %s; GPS time gone for %.1f s)",
+                    self.vehicle_id, t, mode, self.mode_name, gps_gone_s)
+
     def mode_changed(self, by: Any) -> None:
         """Record a mode change and announce it at once, as ArduPilot does."""
         self.events.modes.append((round(self._t_s, 3), self.mode_name, f"{by.get_srcSystem()}/{by.get_srcComponent()}"))
@@ -152,6 +175,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         now = self._last_update_wall = time.monotonic()
         for addr in [a for a, seen in self.peers.items() if now - seen > PEER_TIMEOUT_S]:
             del self.peers[addr]
+            self._link_event("lost", addr)
         sent_attitude = False
         for mid, interval in self.intervals_s.items():
             if interval <= 0 or t_s + 1e-9 < self.next_due_s.get(mid, 0.0):
@@ -160,6 +184,13 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
             sent = self._emit(mid)
             sent_attitude |= sent and mid == M.MAVLINK_MSG_ID_ATTITUDE
         return sent_attitude
+
+    def _link_event(self, what: str, addr: tuple[str, int]) -> None:
+        """A peer appearing, going silent for PEER_TIMEOUT_S or coming back: into the record."""
+        peer = f"{addr[0]}:{addr[1]}"
+        self.events.links.append((round(self._t_s, 3), what, peer))
+        level = logging.INFO if what == "new" else logging.WARNING
+        log.log(level, "%s: link %s %s at t=%.1f s", self.vehicle_id, what, peer, self._t_s)
 
     # -- receiving ------------------------------------------------------------------
     def poll(self, timeout_s: float = 0.0) -> int:
@@ -176,6 +207,9 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
                 return handled
             handled += 1
             self.counters.datagrams += 1
+            if addr not in self.peers:
+                self._link_event("back" if any(p == f"{addr[0]}:{addr[1]}" for _, _, p in self.events.links)
+                                 else "new", addr)
             self.peers[addr] = time.monotonic()
             try:
                 msgs = self.mav.parse_buffer(data) or []

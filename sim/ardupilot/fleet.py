@@ -51,6 +51,7 @@ class MavlinkFleet:
             self.close()
             raise
         self._last_beat = 0.0
+        self._reboots = sorted(options.reboots, key=lambda r: r[1])  # (vehicle, at s, GPS gone s), yet to happen
 
     def announce(self) -> list[str]:
         return [f"mavlink {vid} {ep.connection_string} system {ep.sysid}" for vid, ep in self.endpoints.items()]
@@ -85,12 +86,19 @@ class MavlinkFleet:
             ep.next_due_s = {mid: 0.0 for mid in ep.next_due_s}
             ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
 
+    def _reboot_due(self, t_s: float) -> None:
+        while self._reboots and self._reboots[0][1] <= t_s + 1e-9:
+            vid, _, gone_s = self._reboots.pop(0)
+            if vid in self.endpoints:
+                self.endpoints[vid].reboot(gone_s)
+
     def after_step(self, world: World, lockstep: bool) -> None:
         # wait only for bridges that answered the previous report: one that missed it is
         # not waited for again until it catches up (a dead agent costs one timeout).
         # Stamps are each autopilot's own boot time: compare with what it sent.
         slack_ms = round(2.5 * self.step_s * 1000)
         self._sense(world)
+        self._reboot_due(world.t_s)
         waiting = []
         for vid, ep in self.endpoints.items():
             before = ep.last_attitude_ms
@@ -119,7 +127,8 @@ class MavlinkFleet:
 
     def events(self) -> dict[str, Any]:
         return {vid: {"modes": ep.events.modes, "commands": ep.events.commands,
-                      "heartbeats": dict(ep.events.heartbeats)} for vid, ep in self.endpoints.items()}
+                      "heartbeats": dict(ep.events.heartbeats), "reboots": ep.events.reboots,
+                      "links": ep.events.links} for vid, ep in self.endpoints.items()}
 
     def close(self) -> None:
         for ep in self.endpoints.values():

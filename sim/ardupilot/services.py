@@ -15,6 +15,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from cloverleaf.protocol.mavlink.modes import MODES
+
 M = mavlink2
 
 
@@ -28,6 +30,7 @@ def default_params(sysid: int, limits: Any, loiter_radius_m: float) -> dict[str,
         "AIRSPEED_CRUISE": float(0.5 * (limits.speed_min_m_s + limits.speed_max_m_s)),
         "ROLL_LIMIT_DEG": float(math.degrees(limits.bank_max_rad)),
         "WP_LOITER_RAD": float(loiter_radius_m),
+        "INITIAL_MODE": float(MODES["FBWA"]),
     }
 
 

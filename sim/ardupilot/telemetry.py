@@ -87,6 +87,8 @@ class TelemetryBuilding:
     _x: np.ndarray
     _t_s: float
     _wind: np.ndarray
+    boot_zero_s: float  # mission time at which the boot clock read 0
+    gps_back_s: float  # mission time from which SYSTEM_TIME has GPS time again
 
     def _delay_s(self) -> float:
         if self.stamping.kind != "ardupilot":
@@ -94,7 +96,15 @@ class TelemetryBuilding:
         return float(self.rng.uniform(0.0, self.stamping.jitter_s))
 
     def boot_ms(self, t_s: float) -> int:
-        return round((t_s + self.stamping.boot_s) * 1000) & 0xFFFFFFFF
+        """The boot clock at mission time t_s: uptime since power-up (or the last reboot)."""
+        return round((t_s - self.boot_zero_s) * 1000) & 0xFFFFFFFF
+
+    def gps_time_us(self, t_s: float) -> int:
+        """GPS time (UNIX µs) at mission time t_s; 0 with no GPS time (none set, or after a
+        reboot until the receiver has time again)."""
+        if self.stamping.start_unix_s <= 0 or t_s < self.gps_back_s:
+            return 0
+        return round((self.stamping.start_unix_s + t_s) * 1e6)
 
     def _truth_at(self, dt: float) -> np.ndarray:
         """The vehicle's state `dt` after the step (the instant a message goes out)."""
@@ -144,8 +154,7 @@ class TelemetryBuilding:
             direction, speed = wind_to_mavlink((float(self._wind[0]), float(self._wind[1])))
             msg = self.mav.wind_encode(direction, speed, 0.0)
         elif mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-            unix_us = round((self.stamping.start_unix_s + t) * 1e6) if self.stamping.start_unix_s > 0 else 0
-            msg = self.mav.system_time_encode(unix_us, t_ms)
+            msg = self.mav.system_time_encode(self.gps_time_us(t), t_ms)
         elif mid == M.MAVLINK_MSG_ID_GPS_RAW_INT:
             lat, lon = ned_to_global_e7(x[0], x[1], self.home.lat_deg, self.home.lon_deg)
             cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000

@@ -68,11 +68,12 @@ class RunExtra:
     def mesh_figures(self) -> dict[str, Any]:
         """A launch summary's "mesh" block: every figure but those summarised elsewhere (the
         footprint errors and flight model in the summary, the membership events in their
-        own block); of the vehicle events only the modes and heartbeats (the commands stay
-        in the record)."""
+        own block); of the vehicle events the modes, heartbeats, reboots and link drops
+        (the commands stay in the record)."""
         own = ("footprint_err_m", "flight_model", "membership_observed", "vehicle_events")
         out = {k: v for k, v in self.to_dict().items() if k not in own}
-        out["vehicle_modes"] = {v: {"modes": e["modes"], "heartbeats": e["heartbeats"]}
+        out["vehicle_modes"] = {v: {"modes": e["modes"], "heartbeats": e["heartbeats"],
+                                    **{k: e[k] for k in ("reboots", "links") if e.get(k)}}
                                 for v, e in (self.vehicle_events or {}).items()}
         return out
 
