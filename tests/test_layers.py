@@ -19,6 +19,7 @@ ONLY_IN = {
     "pymavlink": {"cloverleaf.protocol.mavlink.connection", "cloverleaf.protocol.mavlink.modes",
                   "cloverleaf.sim.ardupilot.endpoint", "cloverleaf.sim.ardupilot.commands",
                   "cloverleaf.sim.ardupilot.telemetry", "cloverleaf.sim.ardupilot.services",
+                  "cloverleaf.sim.ardupilot.streams", "cloverleaf.sim.ardupilot.mission_protocol",
                   "cloverleaf.sim.ardupilot.rover"},
     "matplotlib": {"cloverleaf.sim.reporting.plot", "cloverleaf.sim.reporting.report"},
 }

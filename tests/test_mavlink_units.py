@@ -108,8 +108,10 @@ def test_roll_override_times_out_after_3s_and_falls_back_to_loiter():
 
 def test_unsupported_mode_is_refused_with_a_reason():
     ap = Autopilot(Limits(), [*np.zeros(4), 0, 0, 15, 0], 91.44)
-    why = ap.set_mode(MODES["AUTO"], np.zeros(4))
-    assert why and "AUTO" in why and ap.mode == MODES["FBWA"]
+    why = ap.set_mode(MODES["ACRO"], np.zeros(4))
+    assert why and "ACRO" in why and ap.mode == MODES["FBWA"]
+    assert ap.set_mode(MODES["QLOITER"], np.zeros(4)) == "Q_ENABLE 0"
+    assert ap.set_mode(99, np.zeros(4)) == "No such mode 99"
 
 
 def test_the_inner_loop_counts_what_it_clips():

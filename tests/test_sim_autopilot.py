@@ -50,15 +50,15 @@ def test_heartbeat_says_armed_fixed_wing_ardupilot(vehicle):
         assert m.recv_match(type=kind, blocking=True, timeout=3) is not None, kind
 
 
-def test_set_mode_guided_and_unsupported_mode(vehicle):
+def test_set_mode_guided_and_a_mode_not_flown(vehicle):
     m, _ = gcs(vehicle)
     m.set_mode("GUIDED")
     assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
     assert vehicle.ap.mode == MODES["GUIDED"]
     TEXTS.clear()
-    m.set_mode("AUTO")
-    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_DENIED
-    assert any("not supported" in t for t in TEXTS)
+    m.set_mode("QHOVER")  # ArduPlane without a quadplane: FAILED, "Q_ENABLE 0"
+    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_FAILED
+    assert "Q_ENABLE 0" in TEXTS
     assert vehicle.ap.mode == MODES["GUIDED"]
 
 
@@ -79,8 +79,8 @@ def test_change_speed_and_its_refusal(vehicle):
     assert ack(m, M.MAV_CMD_DO_CHANGE_SPEED).result == M.MAV_RESULT_ACCEPTED
     assert vehicle.ap.target_speed_m_s == 14.0
     m.mav.command_long_send(1, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 99.0, -1, 0, 0, 0, 0)
-    assert ack(m, M.MAV_CMD_DO_CHANGE_SPEED).result == M.MAV_RESULT_DENIED
-    assert vehicle.ap.target_speed_m_s == 14.0
+    assert ack(m, M.MAV_CMD_DO_CHANGE_SPEED).result == M.MAV_RESULT_FAILED  # Plane::do_change_speed
+    assert vehicle.ap.target_speed_m_s == 14.0 and vehicle.ap.speed_refused == 1
 
 
 def test_message_interval_changes_the_stream_rate(vehicle):
@@ -89,7 +89,8 @@ def test_message_interval_changes_the_stream_rate(vehicle):
     assert ack(m, M.MAV_CMD_SET_MESSAGE_INTERVAL).result == M.MAV_RESULT_ACCEPTED
     assert vehicle.ep.intervals_s[M.MAVLINK_MSG_ID_WIND] == 0.0
     m.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 9999, 1e5, 0, 0, 0, 0, 0)
-    assert ack(m, M.MAV_CMD_SET_MESSAGE_INTERVAL).result == M.MAV_RESULT_UNSUPPORTED
+    assert ack(m, M.MAV_CMD_SET_MESSAGE_INTERVAL).result == M.MAV_RESULT_FAILED
+    assert "No ap_message for mavlink id (9999)" in TEXTS
 
 
 def test_attitude_target_roll_only(vehicle):

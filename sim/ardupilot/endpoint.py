@@ -27,8 +27,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from cloverleaf.sim.ardupilot.autopilot import Autopilot
 from cloverleaf.sim.ardupilot.commands import CommandHandling
+from cloverleaf.sim.ardupilot.mission_protocol import MissionHandling, Upload
 from cloverleaf.sim.ardupilot.services import ServiceHandling
+from cloverleaf.sim.ardupilot.streams import StreamHandling
 from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding, heartbeat_key
+from cloverleaf.sim.ardupilot.waypoints import Item
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +46,7 @@ class EndpointCounters:
     unexpected: int = 0
     commands: int = 0
     denied: int = 0
+    unsupported: int = 0
     attitude_targets: int = 0
 
 
@@ -63,7 +67,7 @@ class EndpointLog:
 
 
 @dataclass
-class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
+class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamHandling, TelemetryBuilding):
     vehicle_id: str
     sysid: int
     autopilot: Autopilot
@@ -71,6 +75,7 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
     host: str = "127.0.0.1"
     port: int = 0
     stamping: Stamping = field(default_factory=Stamping)
+    loop_s: float = 0.02  # the simulator's step: no stream goes faster
     counters: EndpointCounters = field(default_factory=EndpointCounters)
     events: EndpointLog = field(default_factory=EndpointLog)
 
@@ -90,6 +95,11 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         self.peers: dict[tuple[str, int], float] = {}
         self.intervals_s = dict(DEFAULT_INTERVALS_S)
         self.next_due_s: dict[int, float] = {mid: 0.0 for mid in self.intervals_s}
+        self.asked: set[int] = set()  # streams whose rate a client set (kept on an even schedule)
+        self.upload: Upload | None = None
+        self.fence_items: list[Item] = []
+        self.rally_items: list[Item] = []
+        self._text_id = 0
         self.last_attitude_target_ms: int | None = None
         self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
         self._last_beat_wall = self._last_update_wall = 0.0
@@ -117,8 +127,16 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
             except OSError as exc:  # a peer that went away must not stop the vehicle
                 log.debug("%s: send to %s failed: %s", self.vehicle_id, addr, exc)
 
-    def _statustext(self, text: str, to: tuple[str, int]) -> None:
-        self._send(self.mav.statustext_encode(M.MAV_SEVERITY_WARNING, text[:50].encode()), to)
+    def _statustext(self, text: str, to: tuple[str, int] | None, severity: int = M.MAV_SEVERITY_WARNING) -> None:
+        """A STATUSTEXT (None: to every link); one longer than the 50-byte field goes in
+        chunks with an id and chunk_seq, as ArduPilot sends it (GCS::send_textv)."""
+        raw = text.encode()
+        if len(raw) <= 50:
+            self._send(self.mav.statustext_encode(severity, raw), to)
+            return
+        self._text_id = self._text_id % 65535 + 1
+        for seq, i in enumerate(range(0, len(raw), 50)):
+            self._send(self.mav.statustext_encode(severity, raw[i:i + 50], self._text_id, seq), to)
 
     def _ack(self, command: int, result: int, src: Any, addr: tuple[str, int],
              why: str | None = None) -> None:
@@ -156,6 +174,9 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         self.boot_zero_s, self.gps_back_s = t, t + max(0.0, float(gps_gone_s))
         self.intervals_s = dict(DEFAULT_INTERVALS_S)
         self.next_due_s = {mid: t for mid in self.intervals_s}
+        self.asked.clear()
+        self.upload = None
+        self.sysid = self.mav.srcSystem = int(self.params["SYSID_THISMAV"])  # SYSID_THISMAV takes effect at boot
         self.last_attitude_target_ms = self.last_attitude_ms = None  # stamps of the old boot
         mode = self.mode_name
         self.autopilot.reboot(int(self.params["INITIAL_MODE"]), self._x, float(self.params["AIRSPEED_CRUISE"]))
@@ -176,14 +197,34 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
         for addr in [a for a, seen in self.peers.items() if now - seen > PEER_TIMEOUT_S]:
             del self.peers[addr]
             self._link_event("lost", addr)
+        self._tell()
+        self.mission_tick()
         sent_attitude = False
         for mid, interval in self.intervals_s.items():
-            if interval <= 0 or t_s + 1e-9 < self.next_due_s.get(mid, 0.0):
+            due = self.next_due_s.get(mid, 0.0)
+            if interval <= 0 or t_s + 1e-9 < due:
                 continue
-            self.next_due_s[mid] = t_s + interval - 1e-9
+            if mid in self.asked:  # the asked rate on average, not rounded up to whole steps
+                self.next_due_s[mid] = due + interval if due + interval > t_s + 1e-9 else t_s + interval
+            else:
+                self.next_due_s[mid] = t_s + interval - 1e-9
             sent = self._emit(mid)
             sent_attitude |= sent and mid == M.MAVLINK_MSG_ID_ATTITUDE
         return sent_attitude
+
+    def _tell(self) -> None:
+        """Say what the autopilot did on its own: mission progress, a mode it chose."""
+        for what, value in self.autopilot.notes:
+            if what == "current":
+                self._emit(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+            elif what == "reached":
+                self._send(self.mav.mission_item_reached_encode(int(value)))
+            elif what == "text":
+                self._statustext(str(value), None, M.MAV_SEVERITY_INFO)
+            elif what == "mode":
+                self.events.modes.append((round(self._t_s, 3), self.mode_name, "autopilot"))
+                self._emit(M.MAVLINK_MSG_ID_HEARTBEAT)
+        self.autopilot.notes.clear()
 
     def _link_event(self, what: str, addr: tuple[str, int]) -> None:
         """A peer appearing, going silent for PEER_TIMEOUT_S or coming back: into the record."""
@@ -235,7 +276,10 @@ class MavlinkEndpoint(CommandHandling, ServiceHandling, TelemetryBuilding):
             self.counters.unexpected += 1
             return
         try:
-            if not self._dispatch(kind, msg, addr) and not self.service(kind, msg, addr):
+            if kind == "REQUEST_DATA_STREAM":
+                self.request_data_stream(msg)
+            elif not (self._dispatch(kind, msg, addr) or self.mission_message(kind, msg, addr)
+                      or self.service(kind, msg, addr)):
                 self.counters.unexpected += 1
         except (ValueError, TypeError, OverflowError) as exc:  # absurd field values
             self.counters.unexpected += 1

@@ -46,7 +46,7 @@ class MavlinkFleet:
                 stamping = Stamping(kind=options.stamping, boot_s=options.boot_s[i] if options.boot_s else 0.0,
                                     start_unix_s=options.start_unix_s)
                 self.endpoints[v.id] = MavlinkEndpoint(v.id, i + 1, self.autopilots[v.id], home, options.host, port,
-                                                       stamping)
+                                                       stamping, loop_s=scenario.step_s)
         except OSError:
             self.close()
             raise
@@ -70,7 +70,8 @@ class MavlinkFleet:
     def setpoints(self, world: World) -> dict[str, Setpoints]:
         """A flight model has its own inner loop: the autopilot gives only its navigation
         (roll command, airspeed target, guided altitude)."""
-        return {vid: Setpoints(self.autopilots[vid].roll_command(world.vehicles[vid].x, world.t_s, world.wind_ne),
+        return {vid: Setpoints(self.autopilots[vid].roll_command(world.vehicles[vid].x, world.t_s, world.wind_ne,
+                                                                 self.step_s),
                                self.autopilots[vid].target_speed_m_s, self.autopilots[vid].guided_alt_m)
                 for vid in world.flight_models()}
 
@@ -123,7 +124,8 @@ class MavlinkFleet:
 
     def counters(self) -> dict[str, dict[str, int]]:
         return {vid: {**vars(ep.counters), "bank_clips": ep.autopilot.bank_clips,
-                      "bank_rate_clips": ep.autopilot.bank_rate_clips} for vid, ep in self.endpoints.items()}
+                      "bank_rate_clips": ep.autopilot.bank_rate_clips, "speed_refused": ep.autopilot.speed_refused}
+                for vid, ep in self.endpoints.items()}
 
     def events(self) -> dict[str, Any]:
         return {vid: {"modes": ep.events.modes, "commands": ep.events.commands,

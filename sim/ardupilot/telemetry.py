@@ -46,9 +46,11 @@ DEFAULT_INTERVALS_S = {  # in the order a step sends them: the time base before 
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.0,  # on request (and when asked for a stream)
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: 0.0,
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: 0.0,  # on change and on request (ArduPlane: EXTENDED_STATUS group)
 }
 _S = M.__dict__
-# every sensor and controller a flying ArduPlane reports present, enabled and healthy
+# every sensor and controller a flying ArduPlane reports present, enabled and healthy; the
+# geofence bit is added as AC_Fence::sys_status_present/enabled/failed say (`fence_bits`)
 SENSORS = sum(_S[f"MAV_SYS_STATUS_{n}"] for n in (
     "SENSOR_3D_GYRO", "SENSOR_3D_ACCEL", "SENSOR_3D_MAG", "SENSOR_ABSOLUTE_PRESSURE",
     "SENSOR_DIFFERENTIAL_PRESSURE", "SENSOR_GPS", "SENSOR_ANGULAR_RATE_CONTROL", "SENSOR_ATTITUDE_STABILIZATION",
@@ -57,7 +59,19 @@ SENSORS = sum(_S[f"MAV_SYS_STATUS_{n}"] for n in (
 CAPABILITIES = sum(_S[f"MAV_PROTOCOL_CAPABILITY_{n}"] for n in (
     "MAVLINK2", "MISSION_INT", "COMMAND_INT", "PARAM_FLOAT", "SET_ATTITUDE_TARGET",
     "SET_POSITION_TARGET_GLOBAL_INT", "PARAM_ENCODE_C_CAST", "MISSION_FENCE", "MISSION_RALLY"))
+GEOFENCE = M.MAV_SYS_STATUS_GEOFENCE
+GUIDED_FLAG = {MODES[n] for n in ("GUIDED", "LOITER", "RTL", "CIRCLE", "AUTO")}  # GCS_MAVLINK_Plane::base_mode
 FIRMWARE_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL  # "ArduPlane V4.5.7"
+
+
+def fence_bits(fence_type: int, enabled: bool, polygon_items: int) -> tuple[int, int, int]:
+    """SYS_STATUS geofence bits (present, enabled, healthy) as ArduPilot sets them: present if
+    a circle or altitude fence is configured, or a polygon one with points uploaded
+    (AC_Fence::present); enabled if also FENCE_ENABLE; healthy unless breached (the simulator
+    enforces no fence, so never breached). MAVProxy says "fence breach" on a missing
+    healthy bit (mavproxy_fence.py handle_sys_status)."""
+    present = bool(fence_type & (1 | 2 | 8)) or bool(fence_type & 4 and polygon_items > 0)
+    return (GEOFENCE if present else 0, GEOFENCE if present and enabled else 0, GEOFENCE)
 
 
 def heartbeat_key(msg: Any) -> str:
@@ -87,6 +101,9 @@ class TelemetryBuilding:
     _x: np.ndarray
     _t_s: float
     _wind: np.ndarray
+    params: Any
+    rally_items: list[Any]
+    fence_items: list[Any]
     boot_zero_s: float  # mission time at which the boot clock read 0
     gps_back_s: float  # mission time from which SYSTEM_TIME has GPS time again
 
@@ -98,6 +115,10 @@ class TelemetryBuilding:
     def boot_ms(self, t_s: float) -> int:
         """The boot clock at mission time t_s: uptime since power-up (or the last reboot)."""
         return round((t_s - self.boot_zero_s) * 1000) & 0xFFFFFFFF
+
+    def boot_ns(self) -> int:
+        """The boot clock now, in ns (TIMESYNC's tc1: AP_HAL::micros64() * 1000)."""
+        return max(0, round((self._t_s - self.boot_zero_s) * 1e9))
 
     def gps_time_us(self, t_s: float) -> int:
         """GPS time (UNIX µs) at mission time t_s; 0 with no GPS time (none set, or after a
@@ -126,9 +147,10 @@ class TelemetryBuilding:
         climb = float(ap.climb_rate_m_s)
         home_mm = m_to_mm(self.home.alt_m)
         if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            base = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_SAFETY_ARMED
-                    | M.MAV_MODE_FLAG_STABILIZE_ENABLED)
-            if ap.mode in (MODES["GUIDED"], MODES["LOITER"]):
+            base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if ap.armed:
+                base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+            if ap.mode in GUIDED_FLAG:
                 base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
             msg = self.mav.heartbeat_encode(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, ap.mode,
                                             M.MAV_STATE_ACTIVE)
@@ -149,7 +171,10 @@ class TelemetryBuilding:
             msg = self.mav.vfr_hud_encode(float(x[V]), math.hypot(vn, ve), round(math.degrees(x[PSI])) % 360, 50,
                                           self.home.alt_m + ap.alt_m, climb)
         elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
-            msg = self.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, 12600, 1500, 80, 0, 0, 0, 0, 0, 0)
+            p = self.params
+            present, enabled, healthy = fence_bits(int(p["FENCE_TYPE"]), bool(p["FENCE_ENABLE"]), len(self.fence_items))
+            msg = self.mav.sys_status_encode(SENSORS | present, SENSORS | enabled, SENSORS | healthy, 200, 12600, 1500,
+                                             80, 0, 0, 0, 0, 0, 0)
         elif mid == M.MAVLINK_MSG_ID_WIND:
             direction, speed = wind_to_mavlink((float(self._wind[0]), float(self._wind[1])))
             msg = self.mav.wind_encode(direction, speed, 0.0)
@@ -167,6 +192,11 @@ class TelemetryBuilding:
             lat, lon = ned_to_global_e7(0.0, 0.0, self.home.lat_deg, self.home.lon_deg)
             msg = self.mav.home_position_encode(lat, lon, home_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
                                                 round(t * 1e6))
+        elif mid == M.MAVLINK_MSG_ID_MISSION_CURRENT:
+            mission, auto = ap.mission, ap.mode == MODES["AUTO"]
+            state = (M.MISSION_STATE_NO_MISSION if len(mission.items) <= 1 else
+                     M.MISSION_STATE_ACTIVE if auto else M.MISSION_STATE_PAUSED)
+            msg = self.mav.mission_current_encode(mission.current, max(0, len(mission.items) - 1), state, int(auto))
         elif mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             msg = self.mav.autopilot_version_encode(CAPABILITIES, FIRMWARE_VERSION, 0, 0, 0, [0] * 8, [0] * 8,
                                                     [0] * 8, 0x1209, 0x5740, self.sysid)

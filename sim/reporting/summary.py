@@ -81,6 +81,7 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
         pv["airframe"] = rec.scenario.vehicle(vid).airframe
         pv["clip_count"] = {"speed": pv["speed_saturations"], "command": pv["limit_violations"],
                             "bank": inner.get(vid, {}).get("bank_clips", 0),
+                            "speed_refused": inner.get(vid, {}).get("speed_refused", 0),
                             "bank_rate": inner.get(vid, {}).get("bank_rate_clips", 0)
                             + flight.get(vid, {}).get("bank_rate_clips", 0)}
         pv["footprint_err_m"] = _median_p95(footprint.get(vid, []))
