@@ -2,8 +2,10 @@
 the ground station: reboots, parameters, modes, the mission protocol, streams, time sync
 (what MAVProxy and MAVSDK make of it: test_mavproxy.py, test_mavsdk.py)."""
 
+import math
 import time
 
+import numpy as np
 import pytest
 from _vehicle import START_UNIX, Vehicle
 from pymavlink import mavutil
@@ -11,6 +13,8 @@ from pymavlink import mavutil
 from cloverleaf.cli import build_parser
 from cloverleaf.kernel.settings import from_dict, to_dict
 from cloverleaf.process_settings import SimSettings
+from cloverleaf.protocol.mavlink import units as mu
+from cloverleaf.protocol.mavlink.modes import MODES
 
 M = mavutil.mavlink
 
@@ -75,3 +79,264 @@ def test_the_reboot_flag_is_a_typed_sim_setting_and_a_launch_option():
     assert launch.reboot == [("uav1", 40.0, 3.0)]
     with pytest.raises(SystemExit):
         build_parser().parse_args(["sim", "s.toml", "--reboot", "uav1"])
+
+
+def ack(m, command, timeout=3.0):
+    return recv(m, "COMMAND_ACK", timeout, lambda a: a.command == command)
+
+
+def command(m, cmd, *p):
+    m.mav.command_long_send(1, 1, cmd, 0, *(list(p) + [0] * (7 - len(p))))
+    return ack(m, cmd)
+
+
+# --------------------------------------------------------------------------- parameters
+def test_parameters_are_typed_as_arduplane_types_them(vehicle):
+    m = gcs(vehicle)
+    m.mav.param_request_list_send(1, 1)
+    got = {}
+    deadline = time.monotonic() + 5
+    while len(got) < len(vehicle.ep.params) and time.monotonic() < deadline:
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+        if p is not None:
+            got[p.param_id] = p
+    assert len(got) == len(vehicle.ep.params) == got["THR_MAX"].param_count
+    assert got["SYSID_THISMAV"].param_type == M.MAV_PARAM_TYPE_INT16 and got["SYSID_THISMAV"].param_value == 1.0
+    assert got["THR_MAX"].param_type == M.MAV_PARAM_TYPE_INT8 and got["THR_MAX"].param_value == 100.0
+    assert got["AIRSPEED_MAX"].param_type == M.MAV_PARAM_TYPE_INT16
+    assert got["ROLL_LIMIT_DEG"].param_type == M.MAV_PARAM_TYPE_REAL32
+    assert got["ROLL_LIMIT_DEG"].param_value == pytest.approx(30.0)
+    assert {"AIRSPEED_CRUISE", "WP_LOITER_RAD", "RTL_ALTITUDE", "FENCE_ENABLE"} <= set(got)
+    assert sorted(p.param_index for p in got.values()) == list(range(len(got)))
+
+
+def test_a_parameter_set_is_stored_as_arduplane_stores_it_and_told_to_every_link(vehicle):
+    m, other = gcs(vehicle), gcs(vehicle, sysid=251)
+    m.mav.param_set_send(1, 1, b"AIRSPEED_MIN", 12.7, M.MAV_PARAM_TYPE_REAL32)  # an INT16: truncated
+    for link in (m, other):
+        p = recv(link, "PARAM_VALUE", cond=lambda p: p.param_id == "AIRSPEED_MIN")
+        assert p is not None and p.param_value == 12.0 and p.param_type == M.MAV_PARAM_TYPE_INT16
+    m.mav.param_set_send(1, 1, b"NO_SUCH_PARAM", 1.0, M.MAV_PARAM_TYPE_REAL32)
+    m.mav.param_set_send(1, 1, b"THR_MAX", float("nan"), M.MAV_PARAM_TYPE_INT8)
+    assert recv(m, "PARAM_VALUE", timeout=1.0, cond=lambda p: p.param_id in ("NO_SUCH_PARAM", "THR_MAX")) is None
+    m.mav.param_request_read_send(1, 1, b"SYSID_THISMAV", -1)
+    p = recv(m, "PARAM_VALUE", cond=lambda p: p.param_id == "SYSID_THISMAV")
+    assert p.param_value == 1.0 and p.param_index == vehicle.ep.params.index("SYSID_THISMAV")
+
+
+def test_roll_and_airspeed_limits_set_in_flight_take_effect_and_are_counted(vehicle):
+    m = gcs(vehicle)
+    for name, value in (("ROLL_LIMIT_DEG", 20.0), ("AIRSPEED_MAX", 22.0)):
+        m.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
+        assert recv(m, "PARAM_VALUE", cond=lambda p, n=name: p.param_id == n).param_value == value
+    assert command(m, M.MAV_CMD_DO_SET_MODE, 1, 15).result == M.MAV_RESULT_ACCEPTED
+    m.mav.set_attitude_target_send(0, 1, 1, 0xC6, mu.roll_to_quaternion(math.radians(28)), 0, 0, 0, 0)
+    deadline = time.monotonic() + 3
+    while vehicle.ap.bank_clips == 0 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert vehicle.ap.bank_clips == 1 and vehicle.ap.forced_roll_rad == pytest.approx(math.radians(20))
+    assert command(m, M.MAV_CMD_DO_CHANGE_SPEED, 0, 24.0, -1).result == M.MAV_RESULT_FAILED
+    assert vehicle.ap.speed_refused == 1
+    assert command(m, M.MAV_CMD_DO_CHANGE_SPEED, 0, 21.5, -1).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ap.target_speed_m_s == 21.5
+    time.sleep(0.5)
+    assert abs(vehicle.ap.bank_rad) <= math.radians(20) + 1e-9
+
+
+# --------------------------------------------------------------------------- modes and commands
+def test_rtl_circles_home_at_the_rtl_altitude_and_circle_banks_a_third_of_the_limit(vehicle):
+    m = gcs(vehicle)
+    assert command(m, M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ap.mode == MODES["RTL"] and vehicle.ap.guided_ne_m == (0.0, 0.0)
+    assert vehicle.ap.guided_alt_m == 100.0  # RTL_ALTITUDE above home
+    assert recv(m, "HEARTBEAT", cond=lambda h: h.custom_mode == MODES["RTL"]) is not None
+    m.set_mode("CIRCLE")
+    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
+    assert vehicle.ap.roll_command(vehicle.x, vehicle.t, np.zeros(2)) == pytest.approx(math.radians(10))
+    for mode in ("MANUAL", "CRUISE", "FBWB", "STABILIZE", "GUIDED"):
+        m.set_mode(mode)
+        assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED and vehicle.ap.mode == MODES[mode]
+
+
+def test_set_mode_message_is_acked_as_arduplane_acks_it(vehicle):
+    m = gcs(vehicle)
+    m.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODES["LOITER"])
+    assert ack(m, M.MAVLINK_MSG_ID_SET_MODE).result == M.MAV_RESULT_ACCEPTED  # command 11, not 176
+    assert vehicle.ap.mode == MODES["LOITER"]
+
+
+def test_auto_with_no_mission_goes_to_rtl(vehicle):
+    m = gcs(vehicle)
+    m.set_mode("AUTO")
+    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
+    text = recv(m, "STATUSTEXT", cond=lambda s: "Mission complete" in s.text)
+    assert text.text == "Mission complete, changing mode to RTL"
+    assert vehicle.ap.mode == MODES["RTL"]
+    assert [who for _, mode, who in vehicle.ep.events.modes[-2:]] == ["250/0", "autopilot"]
+
+
+def test_home_position_and_unsupported_commands_without_a_text(vehicle):
+    m = gcs(vehicle)
+    assert command(m, M.MAV_CMD_GET_HOME_POSITION).result == M.MAV_RESULT_ACCEPTED
+    home = recv(m, "HOME_POSITION")
+    s = vehicle.scenario
+    assert (home.latitude, home.longitude) == (round(s.home_lat_deg * 1e7), round(s.home_lon_deg * 1e7))
+    m.mav.command_long_send(1, 1, M.MAV_CMD_DO_PARACHUTE, 0, 2, 0, 0, 0, 0, 0, 0)
+    assert ack(m, M.MAV_CMD_DO_PARACHUTE).result == M.MAV_RESULT_UNSUPPORTED
+    assert recv(m, "STATUSTEXT", timeout=1.0) is None  # ArduPilot says nothing more
+
+
+def test_disarm_in_flight_only_forced_then_it_glides(vehicle):
+    m = gcs(vehicle)
+    assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == M.MAV_RESULT_FAILED
+    assert vehicle.ap.armed
+    alt = vehicle.ap.alt_m
+    assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196).result == M.MAV_RESULT_ACCEPTED
+    hb = recv(m, "HEARTBEAT", cond=lambda h: not h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb is not None
+    time.sleep(0.5)
+    assert vehicle.ap.alt_m < alt  # no motor
+    assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED and vehicle.ap.armed
+
+
+# --------------------------------------------------------------------------- the mission protocol
+def upload(m, points, scenario, mission_type=0):
+    """Upload home and `points` (north, east, rel. alt) as NAV_WAYPOINTs; the MISSION_ACK."""
+    items = [(0.0, 0.0, 0.0), *points]
+    m.mav.mission_count_send(1, 1, len(items), mission_type)
+    for _ in items:
+        req = recv(m, "MISSION_REQUEST_INT")
+        assert req is not None and req.mission_type == mission_type
+        n, e, alt = items[req.seq]
+        lat, lon = mu.ned_to_global_e7(n, e, scenario.home_lat_deg, scenario.home_lon_deg)
+        m.mav.mission_item_int_send(1, 1, req.seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT,
+                                    0, 1, 0, 0, 0, 0, lat, lon, alt, mission_type)
+    return recv(m, "MISSION_ACK")
+
+
+def download(m, mission_type=0):
+    m.mav.mission_request_list_send(1, 1, mission_type)
+    count = recv(m, "MISSION_COUNT").count
+    out = []
+    for seq in range(count):
+        m.mav.mission_request_int_send(1, 1, seq, mission_type)
+        out.append(recv(m, "MISSION_ITEM_INT", cond=lambda i, s=seq: i.seq == s))
+    return out
+
+
+def test_a_mission_uploads_downloads_with_home_first_and_flies_in_auto(vehicle):
+    m, s = gcs(vehicle), vehicle.scenario
+    here = (float(vehicle.x[0]), float(vehicle.x[1]))
+    assert len(download(m)) == 1  # no mission: home alone
+    a = upload(m, [(here[0] + 30, here[1] + 30, 95.0), (here[0] + 2000, here[1], 110.0)], s)
+    assert a.type == M.MAV_MISSION_ACCEPTED
+    items = download(m)
+    assert [i.seq for i in items] == [0, 1, 2] and items[2].z == pytest.approx(110.0)
+    assert (items[0].x, items[0].y) == (round(s.home_lat_deg * 1e7), round(s.home_lon_deg * 1e7))  # home
+    assert items[0].frame == M.MAV_FRAME_GLOBAL and items[0].z == pytest.approx(s.home_alt_m)
+    m.set_mode("AUTO")
+    assert ack(m, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
+    assert recv(m, "MISSION_ITEM_REACHED", timeout=5).seq == 1  # within WP_RADIUS of the first
+    assert recv(m, "MISSION_CURRENT", timeout=5, cond=lambda c: c.seq == 2) is not None
+    assert vehicle.ap.guided_alt_m == pytest.approx(110.0) and vehicle.ap.mode == MODES["AUTO"]
+    m.mav.mission_clear_all_send(1, 1)
+    assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_ERROR  # not while flying it (AP_Mission::clear)
+    m.mav.mission_set_current_send(1, 1, 1)
+    assert recv(m, "MISSION_CURRENT", cond=lambda c: c.seq == 1) is not None
+    assert command(m, M.MAV_CMD_DO_SET_MISSION_CURRENT, 7).result == M.MAV_RESULT_DENIED
+    m.set_mode("LOITER")
+    ack(m, M.MAV_CMD_DO_SET_MODE)
+    m.mav.mission_clear_all_send(1, 1)
+    assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_ACCEPTED and len(download(m)) == 1
+
+
+def test_mission_upload_refusals(vehicle):
+    m = gcs(vehicle)
+    m.mav.mission_item_int_send(1, 1, 0, 6, 16, 0, 1, 0, 0, 0, 0, 0, 0, 100.0)
+    assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_ERROR  # not uploading
+    m.mav.mission_count_send(1, 1, 3, 0)
+    assert recv(m, "MISSION_REQUEST_INT").seq == 0
+    m.mav.mission_item_int_send(1, 1, 2, 6, 16, 0, 1, 0, 0, 0, 0, 0, 0, 100.0)
+    assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_INVALID_SEQUENCE
+    assert recv(m, "MISSION_REQUEST_INT", timeout=3).seq == 0  # asked again after 1 s
+    m.mav.mission_request_list_send(1, 1, 0)
+    m.mav.mission_request_int_send(1, 1, 5, 0)
+    assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_INVALID_SEQUENCE
+
+
+def test_empty_fence_and_rally_and_sys_status_fence_bits(vehicle):
+    m = gcs(vehicle)
+    for mission_type in (M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
+        m.mav.mission_request_list_send(1, 1, mission_type)
+        c = recv(m, "MISSION_COUNT", cond=lambda c, t=mission_type: c.mission_type == t)
+        assert c.count == 0
+    st = recv(m, "SYS_STATUS")
+    bit = M.MAV_SYS_STATUS_GEOFENCE
+    assert st.onboard_control_sensors_health & bit  # not breached: MAVProxy says no "fence breach"
+    assert not st.onboard_control_sensors_present & bit and not st.onboard_control_sensors_enabled & bit
+    m.mav.param_set_send(1, 1, b"FENCE_TYPE", 2.0, M.MAV_PARAM_TYPE_INT8)  # a circle fence...
+    m.mav.param_set_send(1, 1, b"FENCE_ENABLE", 1.0, M.MAV_PARAM_TYPE_INT8)  # ...enabled
+    st = recv(m, "SYS_STATUS", timeout=5, cond=lambda s: s.onboard_control_sensors_enabled & bit)
+    assert st.onboard_control_sensors_present & bit and st.onboard_control_sensors_health & bit
+
+
+# --------------------------------------------------------------------------- streams and time
+def stamps(m, kind, n):
+    got = []
+    while len(got) < n:
+        msg = recv(m, kind, timeout=5)
+        assert msg is not None
+        got.append(msg.time_boot_ms)
+    return np.diff(got)
+
+
+def test_request_data_stream_and_message_interval_set_the_rate_up_to_the_loop(vehicle):
+    m = gcs(vehicle)
+    m.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 2, 1)  # ATTITUDE at 2 Hz
+    time.sleep(0.2)
+    assert np.median(stamps(m, "ATTITUDE", 4)) == pytest.approx(500, abs=25)
+    assert command(m, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 30_000).result == \
+        M.MAV_RESULT_ACCEPTED
+    time.sleep(0.2)
+    assert np.mean(stamps(m, "ATTITUDE", 40)) == pytest.approx(30, abs=3)  # 33 Hz on a 50 Hz loop
+    texts = []
+    m.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_ATTITUDE, 5000, 0, 0, 0, 0, 0)
+    a = recv(m, ["COMMAND_ACK", "STATUSTEXT"])
+    while a is not None and a.get_type() == "STATUSTEXT":
+        texts.append(a.text)
+        a = recv(m, ["COMMAND_ACK", "STATUSTEXT"])
+    assert a.result == M.MAV_RESULT_ACCEPTED and any("loop rate" in t for t in texts)  # 200 Hz asked: said
+    m.mav.command_long_send(1, 1, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_ATTITUDE, 0, 0, 0, 0, 0, 0)
+    assert recv(m, "MESSAGE_INTERVAL").interval_us == 20_000  # what it streams at: the loop's 50 Hz
+    m.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA3, 0, 0)  # stop WIND and SYSTEM_TIME
+    time.sleep(0.3)
+    assert vehicle.ep.intervals_s[M.MAVLINK_MSG_ID_WIND] == 0.0 == vehicle.ep.intervals_s[M.MAVLINK_MSG_ID_SYSTEM_TIME]
+
+
+def test_timesync_answers_in_boot_time(booted):
+    m = gcs(booted)
+    m.mav.timesync_send(0, 123456789)
+    ts = recv(m, "TIMESYNC", cond=lambda t: t.ts1 == 123456789)
+    assert ts.tc1 / 1e9 == pytest.approx(100.0 + booted.t, abs=0.5)  # the boot clock, booted 100 s before
+
+
+def test_a_long_statustext_goes_in_chunks_and_reassembles(vehicle):
+    m = gcs(vehicle)
+    text = "word " * 25
+    vehicle.ep._statustext(text.strip(), None)
+    chunks = [recv(m, "STATUSTEXT") for _ in range(3)]
+    assert len({c.id for c in chunks}) == 1 and chunks[0].id > 0 and [c.chunk_seq for c in chunks] == [0, 1, 2]
+    assert "".join(c.text for c in chunks) == text.strip()
+
+
+def test_a_silent_peer_and_its_return_go_into_the_event_record(vehicle, monkeypatch):
+    from cloverleaf.sim.ardupilot import endpoint
+
+    monkeypatch.setattr(endpoint, "PEER_TIMEOUT_S", 0.5)
+    m = gcs(vehicle)
+    deadline = time.monotonic() + 5
+    while not any(what == "lost" for _, what, _ in vehicle.ep.events.links) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    time.sleep(0.3)
+    assert [what for _, what, _ in vehicle.ep.events.links][:3] == ["new", "lost", "back"]

@@ -213,9 +213,8 @@ class Autopilot:
         return goto_roll(x, target)
 
     def _mission_complete(self, x: np.ndarray) -> float:
-        self.notes.append(("text", "Mission complete, changing mode to RTL"))
         self.set_mode(MODES["RTL"], x)
-        self.notes.append(("mode", self.mode))
+        self.notes += [("mode", self.mode), ("text", "Mission complete, changing mode to RTL")]
         return self._circle_roll(x)
 
     def _circle_roll(self, x: np.ndarray) -> float:
