@@ -64,3 +64,63 @@ def test_mavproxy_switches_to_guided_and_flies_to_a_point(scenario_dir, tmp_path
     finally:
         sim.terminate()
         sim.wait(timeout=10)
+
+
+@pytest.mark.slow
+def test_mavproxy_lists_parameters_downloads_home_and_a_mission_and_switches_rtl_and_back(scenario_dir, tmp_path):
+    """A ground station's session against the simulated ArduPlane, typed at MAVProxy's
+    prompt: nothing it asks is "not supported", and no fence message."""
+    import threading
+
+    exe = shutil.which("mavproxy.py") or (os.path.join(os.path.dirname(sys.executable), "mavproxy.py"))
+    if not os.path.exists(exe):
+        pytest.skip("MAVProxy is not installed (pip install MAVProxy)")
+    s = load_scenario(scenario_dir / "case2.toml")
+    rows = [f"0\t1\t0\t16\t0\t0\t0\t0\t{s.home_lat_deg:.7f}\t{s.home_lon_deg:.7f}\t{s.home_alt_m:.2f}\t1"]
+    for i, (n, e) in enumerate([(300.0, 0.0), (300.0, 300.0), (0.0, 300.0)], start=1):
+        lat, lon = ned_to_geodetic(n, e, s.home_lat_deg, s.home_lon_deg)
+        rows.append(f"{i}\t0\t3\t{17 if i == 3 else 16}\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t100.0\t1")
+    (tmp_path / "mission.txt").write_text("QGC WPL 110\n" + "\n".join(rows) + "\n")
+    port = free_port(socket.SOCK_DGRAM)
+    sim = subprocess.Popen([sys.executable, "-m", "cloverleaf.cli", "sim", str(scenario_dir / "case2.toml"),
+                            "--mavlink-ports", str(port), "--no-agents", "--clock", "realtime",
+                            "--listen", f"tcp/127.0.0.1:{free_port()}"], stdout=subprocess.PIPE, text=True)
+    proc = None
+    try:
+        while "ready" not in sim.stdout.readline():
+            pass
+        proc = subprocess.Popen([exe, f"--master=udpout:127.0.0.1:{port}",
+                                 "--default-modules=mode,param,wp,fence,rally,arm,cmdlong,misc"],
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        lines: list[str] = []
+        threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True).start()
+
+        def wait_for(text: str, timeout: float = 30.0) -> None:
+            deadline = time.monotonic() + timeout
+            while not any(text in line for line in lines) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert any(text in line for line in lines), f"no {text!r} in:\n{''.join(lines)}"
+
+        def say(command: str, expect: str) -> None:
+            proc.stdin.write(command + "\n")
+            proc.stdin.flush()
+            wait_for(expect)
+
+        wait_for("online system 1")
+        say("param fetch", "Received 20 parameters")
+        say("param show SYSID_THISMAV", "SYSID_THISMAV    1")
+        say("wp load mission.txt", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+        say("wp list", "Saved 4 waypoints")
+        listed = [line for line in lines if line.startswith("16 0 ")]
+        assert listed and f"{s.home_lat_deg:.7f}" in listed[-1] and f"{s.home_alt_m:.6f}" in listed[-1]  # home
+        say("mode rtl", "Mode RTL")
+        say("mode guided", "Mode GUIDED")
+        out = "".join(lines)
+        assert "UNSUPPORTED" not in out and "not supported" not in out.lower() and "fence" not in out.lower(), out
+    finally:
+        if proc is not None:
+            proc.kill()  # an interactive MAVProxy waits on its prompt
+            proc.wait(timeout=10)
+        sim.terminate()
+        sim.wait(timeout=10)

@@ -1,7 +1,8 @@
 """An independent MAVLink client against the simulated autopilot: MAVSDK (the native
 binding, `mavsdk` >= 4) connects to `cloverleaf sim --link mavlink` as a ground station would,
-and reads home, position, attitude, flight mode and a parameter; its `goto_location`
-(which always sends DO_REPOSITION with NaN yaw, "keep heading") flies the vehicle there."""
+and reads home, position, attitude, flight mode and parameters (a float and the integers
+ArduPlane types as integers); its `goto_location` (which always sends DO_REPOSITION with
+NaN yaw, "keep heading") flies the vehicle there, `hold` and `return_to_launch` switch it."""
 
 import math
 import socket
@@ -53,6 +54,8 @@ def test_mavsdk_reads_the_vehicle_and_flies_it_to_a_point(scenario_dir):
         assert pos.relative_altitude_m == pytest.approx(v.alt_m, abs=1.0)
         assert abs(tel.attitude_euler().yaw_deg) <= 180
         assert par.get_param_float("ROLL_LIMIT_DEG") == pytest.approx(math.degrees(v.limits.bank_max_rad), abs=1e-3)
+        assert par.get_param_int("SYSID_THISMAV") == 1  # an INT16, as ArduPlane types it
+        assert par.get_param_int("THR_MAX") == 100
         lat, lon = ned_to_geodetic(v.north_m + 900.0, v.east_m + 300.0, s.home_lat_deg, s.home_lon_deg)
         act.goto_location(lat, lon, s.home_alt_m + 100.0, float("nan"))  # raises unless ACCEPTED
 
@@ -70,6 +73,11 @@ def test_mavsdk_reads_the_vehicle_and_flies_it_to_a_point(scenario_dir):
         while tel.flight_mode() != FlightMode.HOLD and time.monotonic() < deadline:
             time.sleep(0.2)
         assert tel.flight_mode() == FlightMode.HOLD
+        act.return_to_launch()  # NAV_RETURN_TO_LAUNCH: raises unless ACCEPTED
+        deadline = time.monotonic() + 5
+        while tel.flight_mode() != FlightMode.RETURN_TO_LAUNCH and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH
     finally:
         if m is not None:
             m.destroy()

@@ -4,7 +4,7 @@ ArduPlane declares it with, and the rules its PARAM_SET follows. No I/O here.
 Types (MAVLink MAV_PARAM_TYPE numbers): as declared in ArduPlane/Parameters.h (Parameters:
 SYSID_*, WP_RADIUS, RTL_*, FS_GCS_ENABL, INITIAL_MODE), libraries/AP_Vehicle/AP_FixedWing.h
 (AIRSPEED_*, ROLL_LIMIT_DEG, PTCH_LIM_*_DEG, THR_*, TRIM_THROTTLE, WP_LOITER_RAD) and
-libraries/AC_Fence (FENCE_ENABLE, FENCE_TYPE). ArduPilot sends integers with the
+libraries/AC_Fence (FENCE_ENABLE, FENCE_TYPE), libraries/AP_Arming (ARMING_CHECK). ArduPilot sends integers with the
 PARAM_ENCODE_C_CAST convention (AP_Param::cast_to_float: the integer's value as a float),
 which the vehicle advertises in AUTOPILOT_VERSION. A set is AP_Param::set_float: an
 integer parameter takes the value rounded (0.01 towards the sign, then truncated) and
@@ -51,6 +51,7 @@ def specs(sysid: int, limits: Any, loiter_radius_m: float) -> dict[str, Spec]:
         "WP_RADIUS": Spec(INT16, 90),
         "RTL_RADIUS": Spec(INT16, 0),
         "RTL_ALTITUDE": Spec(REAL32, 100.0),
+        "ARMING_CHECK": Spec(INT32, 1),  # AP_Arming::checks_to_perform: all
         "FENCE_ENABLE": Spec(INT8, 0),
         "FENCE_TYPE": Spec(INT8, 4),  # Plane's default: polygon only (AC_FENCE_TYPE_DEFAULT)
     }
