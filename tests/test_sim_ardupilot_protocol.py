@@ -232,6 +232,7 @@ def test_a_mission_uploads_downloads_with_home_first_and_flies_in_auto(vehicle):
     assert a.type == M.MAV_MISSION_ACCEPTED
     items = download(m)
     assert [i.seq for i in items] == [0, 1, 2] and items[2].z == pytest.approx(110.0)
+    assert items[2].frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT  # uploaded as ..._INT: AP_Mission keeps no spelling
     assert (items[0].x, items[0].y) == (round(s.home_lat_deg * 1e7), round(s.home_lon_deg * 1e7))  # home
     assert items[0].frame == M.MAV_FRAME_GLOBAL and items[0].z == pytest.approx(s.home_alt_m)
     m.set_mode("AUTO")
@@ -259,7 +260,9 @@ def test_mission_upload_refusals(vehicle):
     m.mav.mission_item_int_send(1, 1, 2, 6, 16, 0, 1, 0, 0, 0, 0, 0, 0, 100.0)
     assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_INVALID_SEQUENCE
     assert recv(m, "MISSION_REQUEST_INT", timeout=3).seq == 0  # asked again after 1 s
-    m.mav.mission_request_list_send(1, 1, 0)
+    m.mav.mission_request_int_send(1, 1, 0, 0)
+    assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_DENIED  # no download while one uploads
+    assert recv(m, "MISSION_ACK", timeout=20).type == M.MAV_MISSION_OPERATION_CANCELLED  # 8 s without an item
     m.mav.mission_request_int_send(1, 1, 5, 0)
     assert recv(m, "MISSION_ACK").type == M.MAV_MISSION_INVALID_SEQUENCE
 

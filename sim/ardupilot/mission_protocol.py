@@ -9,7 +9,9 @@ MissionItemProtocol.cpp and GCS_Common.cpp answer it, for the mission (flown in 
   system while one uploads: DENIED; count 0: cleared at once.
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT (a mission's count includes item 0,
   which is always home); MISSION_REQUEST_INT / MISSION_REQUEST s -> MISSION_ITEM_INT /
-  MISSION_ITEM s; one beyond the count: MISSION_COUNT again, then INVALID_SEQUENCE.
+  MISSION_ITEM s (an _INT frame comes back as its plain one: AP_Mission stores the
+  location); one beyond the count: MISSION_COUNT again, then INVALID_SEQUENCE; while an
+  upload is under way: DENIED.
 - MISSION_CLEAR_ALL: ACCEPTED, or ERROR while uploading or flying the mission in AUTO
   (AP_Mission::clear). MISSION_SET_CURRENT: MISSION_CURRENT if the item exists (no ACK: it
   is a message, not a command). MISSION_ITEM(_INT) outside an upload (and not a guided
@@ -36,6 +38,9 @@ POSITION_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FR
                    M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT,
                    M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 ABSOLUTE = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}
+# AP_Mission stores a location, not its frame's spelling: an _INT frame comes back without it
+STORED_FRAME = {M.MAV_FRAME_GLOBAL_INT: M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
+                M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: M.MAV_FRAME_GLOBAL_TERRAIN_ALT}
 
 
 @dataclass
@@ -115,8 +120,8 @@ class MissionHandling:
                    integer: bool) -> None:
         it = self._home_item() if seq == 0 and mission_type == M.MAV_MISSION_TYPE_MISSION else items[seq]
         current = int(seq == self.autopilot.mission.current and mission_type == M.MAV_MISSION_TYPE_MISSION)
-        args = (src.get_srcSystem(), src.get_srcComponent(), seq, it.frame, it.command, current, it.autocontinue,
-                *it.params)
+        args = (src.get_srcSystem(), src.get_srcComponent(), seq, STORED_FRAME.get(it.frame, it.frame), it.command,
+                current, it.autocontinue, *it.params)
         if integer:
             msg = self.mav.mission_item_int_encode(*args, it.x, it.y, it.z, mission_type)
         else:
@@ -179,7 +184,9 @@ class MissionHandling:
         elif kind == "MISSION_REQUEST_LIST":
             self._send(self.mav.mission_count_encode(peer[0], peer[1], self._count(mtype), mtype), addr)
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            if msg.seq >= self._count(mtype):
+            if self.upload is not None:
+                self._mission_ack(msg, M.MAV_MISSION_DENIED, mtype, addr)  # no download while one uploads
+            elif msg.seq >= self._count(mtype):
                 self._send(self.mav.mission_count_encode(peer[0], peer[1], self._count(mtype), mtype), addr)
                 self._mission_ack(msg, M.MAV_MISSION_INVALID_SEQUENCE, mtype, addr)
             else:
