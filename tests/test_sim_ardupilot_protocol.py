@@ -343,3 +343,48 @@ def test_a_silent_peer_and_its_return_go_into_the_event_record(vehicle, monkeypa
     m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     time.sleep(0.3)
     assert [what for _, what, _ in vehicle.ep.events.links][:3] == ["new", "lost", "back"]
+
+
+@pytest.mark.slow
+def test_the_simulator_reboots_a_vehicle_when_told(scenario_dir):
+    """`cloverleaf sim --reboot uav1@4:3`: on the wire, the boot clock steps back and GPS
+    time is gone for 3 s."""
+    import socket
+    import subprocess
+    import sys
+
+    from cloverleaf.launch import free_port
+
+    port = free_port(socket.SOCK_DGRAM)
+    sim = subprocess.Popen([sys.executable, "-m", "cloverleaf.cli", "--log-level", "warning", "sim",
+                            str(scenario_dir / "case2.toml"), "--mavlink-ports", str(port), "--no-agents",
+                            "--clock", "realtime", "--speed", "4", "--boot-s", "50", "--reboot", "uav1@4:3",
+                            "--listen", f"tcp/127.0.0.1:{free_port()}"], stdout=subprocess.PIPE, text=True)
+    try:
+        while "ready" not in (sim.stdout.readline() or "ready"):
+            pass
+        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=250)
+        m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        first = recv(m, "SYSTEM_TIME", timeout=10)
+        assert first.time_boot_ms > 50_000 and first.time_unix_usec > 0
+        after = recv(m, "SYSTEM_TIME", timeout=20, cond=lambda s: s.time_boot_ms < 50_000)
+        assert after is not None and after.time_unix_usec == 0  # rebooted: no GPS time yet
+        back = recv(m, "SYSTEM_TIME", timeout=20, cond=lambda s: s.time_unix_usec > 0)
+        assert back is not None and 2_900 <= back.time_boot_ms < 50_000
+        hb = recv(m, "HEARTBEAT")
+        assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == MODES["FBWA"]
+    finally:
+        sim.terminate()
+        sim.wait(timeout=10)
+
+
+def test_launch_passes_its_reboots_to_the_simulator(scenario_dir):
+    from cloverleaf.mission_plan import LaunchConfig, plan_mission
+    from cloverleaf.process_entry import scenario_of
+
+    cfg = LaunchConfig(scenario=str(scenario_dir / "case4.toml"), link="mavlink", reboots=(("uav2", 30.0, 8.0),))
+    import shutil
+
+    plan = plan_mission(cfg, scenario_of(cfg.scenario, None), "case4-r")
+    shutil.rmtree(plan.workdir, ignore_errors=True)
+    assert isinstance(plan.sim.settings, SimSettings) and plan.sim.settings.reboot == (("uav2", 30.0, 8.0),)

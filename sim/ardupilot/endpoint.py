@@ -100,6 +100,7 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
         self.fence_items: list[Item] = []
         self.rally_items: list[Item] = []
         self._text_id = 0
+        _ = self.params  # the parameter table, and the limits it sets on the autopilot, from the start
         self.last_attitude_target_ms: int | None = None
         self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
         self._last_beat_wall = self._last_update_wall = 0.0
