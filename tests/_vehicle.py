@@ -5,6 +5,7 @@ import threading
 import time
 
 import numpy as np
+from pymavlink import mavutil
 
 from cloverleaf.kernel.scenario import load_scenario
 from cloverleaf.sim.ardupilot.autopilot import Autopilot
@@ -60,3 +61,32 @@ def make_bridge(vehicle, **kw):
                                       mission_start_unix_s=START_UNIX, **kw))
 
 
+
+
+# --------------------------------------------------------------------------- a pymavlink ground station
+def gcs(vehicle, sysid=250):
+    """A ground station linked to the vehicle (it has heard a heartbeat)."""
+    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.ep.port}", source_system=sysid)
+    m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    assert m.recv_match(type="HEARTBEAT", blocking=True, timeout=5) is not None
+    return m
+
+
+def recv(m, kind, timeout=3.0, cond=lambda msg: True):
+    """The next `kind` message for which cond holds, or None after timeout s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg = m.recv_match(type=kind, blocking=True, timeout=0.5)
+        if msg is not None and cond(msg):
+            return msg
+    return None
+
+
+def ack(m, command, timeout=3.0):
+    return recv(m, "COMMAND_ACK", timeout, lambda a: a.command == command)
+
+
+def command(m, cmd, *p):
+    """COMMAND_LONG cmd with params p (the rest 0); its COMMAND_ACK."""
+    m.mav.command_long_send(1, 1, cmd, 0, *(list(p) + [0] * (7 - len(p))))
+    return ack(m, cmd)
