@@ -153,3 +153,32 @@ def test_a_silent_peer_and_its_return_go_into_the_event_record(vehicle, monkeypa
     time.sleep(0.3)
     assert [what for _, what, _ in vehicle.ep.events.links][:3] == ["new", "lost", "back"]
 
+
+
+def test_auto_flies_waypoints_a_timed_loiter_and_a_speed_change_then_rtl():
+    """The mission logic alone (no sockets): a waypoint, DO_CHANGE_SPEED, a 20 s loiter,
+    then the end of the mission: RTL."""
+    from cloverleaf.kernel.models import Limits, rk4_step
+    from cloverleaf.sim.ardupilot.autopilot import Autopilot
+    from cloverleaf.sim.ardupilot.waypoints import DO_CHANGE_SPEED, LOITER_TIME, WAYPOINT, Item
+
+    def item(seq, cmd, ne=(0.0, 0.0), params=(0.0, 0.0, 0.0, 0.0)):
+        return Item(seq, 3, cmd, params, 1, 1, 100.0, 1, ne, 100.0)
+
+    x = np.array([0.0, 0.0, 20.0, 0.0])
+    ap = Autopilot(Limits(), x, 100.0)
+    ap.mission.replace([item(0, WAYPOINT), item(1, WAYPOINT, (600.0, 0.0)),
+                        item(2, DO_CHANGE_SPEED, params=(0.0, 15.0, -1.0, 0.0)),
+                        item(3, LOITER_TIME, (600.0, 600.0), (20.0, 0.0, 0.0, 0.0))])
+    ap.set_mode(MODES["AUTO"], x)
+    t, dt, log = 0.0, 0.1, []
+    while ap.mode == MODES["AUTO"] and t < 300:
+        u = ap.step(x, t, dt, np.zeros(2))
+        x = rk4_step(x, lambda _t, u=u: u, t, dt, np.zeros(2))
+        t += dt
+        log += [n for n in ap.notes if n[0] != "text"]
+        ap.notes.clear()
+    assert ("reached", 1) in log and ("reached", 3) in log and log[-1] == ("mode", MODES["RTL"])
+    assert ap.target_speed_m_s == 15.0 and ap.guided_ne_m == (0.0, 0.0) and ap.guided_alt_m == 100.0
+    reached = next(i for i, n in enumerate(log) if n == ("reached", 1))
+    assert ("current", 3) in log[reached:]  # the DO item passed, the loiter next
