@@ -162,6 +162,7 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
         """A heartbeat each wall second while the mission clock stands (no step for a
         second: streams in mission time are silent); while it runs, the 1 Hz stream alone."""
         now = time.monotonic()
+        self.mission_tick()  # an upload goes on while the mission clock stands
         if self.peers and now - self._last_update_wall >= 1.0 and now - self._last_beat_wall >= 1.0:
             self._emit(M.MAVLINK_MSG_ID_HEARTBEAT)
 
