@@ -99,7 +99,6 @@ class MavlinkFleet:
         # Stamps are each autopilot's own boot time: compare with what it sent.
         slack_ms = round(2.5 * self.step_s * 1000)
         self._sense(world)
-        self._reboot_due(world.t_s)
         waiting = []
         for vid, ep in self.endpoints.items():
             before = ep.last_attitude_ms
@@ -107,6 +106,7 @@ class MavlinkFleet:
             answered = (ep.last_attitude_target_ms or -10**9) >= (before or 0) - slack_ms
             if sent and lockstep and before is not None and answered:
                 waiting.append(ep)
+        self._reboot_due(world.t_s)  # after this step's report: the next one is the new boot's
         deadline = time.monotonic() + self.wait_s
         while waiting and time.monotonic() < deadline:
             for ep in waiting:
