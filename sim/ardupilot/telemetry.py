@@ -183,7 +183,7 @@ class TelemetryBuilding:
         elif mid == M.MAVLINK_MSG_ID_GPS_RAW_INT:
             lat, lon = ned_to_global_e7(x[0], x[1], self.home.lat_deg, self.home.lon_deg)
             cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000
-            msg = self.mav.gps_raw_int_encode(round(t * 1e6), M.GPS_FIX_TYPE_3D_FIX, lat, lon,
+            msg = self.mav.gps_raw_int_encode(t_ms * 1000, M.GPS_FIX_TYPE_3D_FIX, lat, lon,
                                               home_mm + m_to_mm(ap.alt_m), 80, 120, m_s_to_cm_s(math.hypot(vn, ve)),
                                               cog, 14)
         elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
@@ -191,7 +191,7 @@ class TelemetryBuilding:
         elif mid == M.MAVLINK_MSG_ID_HOME_POSITION:
             lat, lon = ned_to_global_e7(0.0, 0.0, self.home.lat_deg, self.home.lon_deg)
             msg = self.mav.home_position_encode(lat, lon, home_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-                                                round(t * 1e6))
+                                                t_ms * 1000)
         elif mid == M.MAVLINK_MSG_ID_MISSION_CURRENT:
             mission, auto = ap.mission, ap.mode == MODES["AUTO"]
             state = (M.MISSION_STATE_NO_MISSION if len(mission.items) <= 1 else
