@@ -121,6 +121,8 @@ def _child(name: str, command: str, settings: ProcessSettings, workdir: Path) ->
 def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: str | None = None) -> MissionPlan:
     """The mission `cfg` describes for `scenario` (validated, under its final scheme):
     free ports and the time base are chosen here, once."""
+    if cfg.reboots and not (cfg.link == "mavlink" or cfg.field):
+        raise ScenarioError("--reboot: the simulated autopilots are there only with --link mavlink")
     ids = [v.id for v in scenario.vehicles]
     scheme = scenario.planner.scheme
     endpoint = f"{'tls' if cfg.tls_dir else 'tcp'}/127.0.0.1:{free_port()}"
