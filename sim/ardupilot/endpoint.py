@@ -5,10 +5,12 @@ datagram (a ground station, the agent's bridge, MAVSDK) gets its telemetry strea
 Incoming bytes are parsed robustly: garbage and valid-but-unexpected messages are
 counted and change nothing. Everything runs on the simulator's thread (the socket is
 polled), so commands never race the loop. What it streams and how it stamps it is
-`sim.ardupilot.telemetry`; what each command does is `sim.ardupilot.commands`; parameters
-and the mission protocol are `sim.ardupilot.services`. For the record it keeps every mode
-change (when, to what, at whose request), the commands it was sent (when and which) and
-who announced itself with a heartbeat (system, component, type).
+`sim.ardupilot.telemetry` (its rates `sim.ardupilot.streams`); what each command does is
+`sim.ardupilot.commands`; parameters and time sync `sim.ardupilot.services`; the mission
+protocol `sim.ardupilot.mission_protocol`. For the record (`sim.ardupilot.records`) it
+keeps every mode change (when, to what, at whose request), the commands it was sent, who
+announced itself with a heartbeat, its reboots (`reboot`) and clients going silent and
+coming back.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ import math
 import select
 import socket
 import time
-from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from cloverleaf.sim.ardupilot.autopilot import Autopilot
 from cloverleaf.sim.ardupilot.commands import CommandHandling
 from cloverleaf.sim.ardupilot.mission_protocol import MissionHandling, Upload
+from cloverleaf.sim.ardupilot.records import EndpointCounters, EndpointLog, Home
 from cloverleaf.sim.ardupilot.services import ServiceHandling
 from cloverleaf.sim.ardupilot.streams import StreamHandling
 from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S, Stamping, TelemetryBuilding, heartbeat_key
@@ -35,35 +37,9 @@ from cloverleaf.sim.ardupilot.waypoints import Item
 
 log = logging.getLogger(__name__)
 
+__all__ = ["PEER_TIMEOUT_S", "EndpointCounters", "EndpointLog", "Home", "MavlinkEndpoint"]
 M = mavlink2
 PEER_TIMEOUT_S = 10.0  # stop streaming to a peer we have not heard from for this long (wall)
-
-
-@dataclass
-class EndpointCounters:
-    datagrams: int = 0
-    bad_data: int = 0
-    unexpected: int = 0
-    commands: int = 0
-    denied: int = 0
-    unsupported: int = 0
-    attitude_targets: int = 0
-
-
-@dataclass
-class Home:
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-
-
-@dataclass
-class EndpointLog:
-    modes: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, mode, "sys/comp")
-    commands: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, command, "sys/comp")
-    heartbeats: Counter[str] = field(default_factory=Counter)  # "sys/comp/TYPE" -> count
-    reboots: list[tuple[float, float]] = field(default_factory=list)  # (mission s, GPS time gone for s)
-    links: list[tuple[float, str, str]] = field(default_factory=list)  # (mission s, "lost"/"back", "host:port")
 
 
 @dataclass
