@@ -127,6 +127,8 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
     free ports and the time base are chosen here, once."""
     if cfg.signing and not (cfg.link == "mavlink" or cfg.field):
         raise ScenarioError("--signing signs MAVLink: it needs --link mavlink (or --field)")
+    if cfg.reboots and not (cfg.link == "mavlink" or cfg.field):
+        raise ScenarioError("--reboot: the simulated autopilots are there only with --link mavlink")
     ids = [v.id for v in scenario.vehicles]
     scheme = scenario.planner.scheme
     endpoint = f"{'tls' if cfg.tls_dir else 'tcp'}/127.0.0.1:{free_port()}"
