@@ -68,6 +68,7 @@ def test_the_bridge_reads_the_limits_follows_a_change_and_clamps_what_it_command
             assert wait(lambda: vehicle.ep.counters.attitude_targets > 5)
             # a ground station sets the limits mid-flight; the bridge hears the change (the
             # vehicle's broadcast, or its own read again every param_refresh_s)
+            set_at = time.time()
             gcs_param_set(vehicle.ep.port, "ROLL_LIMIT_DEG", 20.0)
             gcs_param_set(vehicle.ep.port, "AIRSPEED_MAX", 22.0)
             assert wait(lambda: bridge.health().limits.speed_max_m_s == pytest.approx(22.0)
@@ -76,7 +77,7 @@ def test_the_bridge_reads_the_limits_follows_a_change_and_clamps_what_it_command
             time.sleep(1.5)
         rolls = [(t, math.degrees(quaternion_to_roll(m.q))) for t, m in proxy.sent("SET_ATTITUDE_TARGET")]
         speeds = [(t, m.param2) for t, m in proxy.sent("COMMAND_LONG") if m.command == M.MAV_CMD_DO_CHANGE_SPEED]
-        before = [r for t, r in rolls if t < changed - 1.0]
+        before = [r for t, r in rolls if t < set_at]
         assert before and max(before) == pytest.approx(28.0, abs=0.1)  # within 30°: flown as planned
         after = [r for t, r in rolls if t > changed]
         assert len(after) > 5 and max(after) <= 20.0 + 1e-6, max(after)
