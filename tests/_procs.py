@@ -9,6 +9,10 @@ from pathlib import Path
 
 class Marked:
     def __init__(self, name: str) -> None:
+        # one name per test module: a second Marked of the same name would re-mark every later
+        # child, and the first module would find none of its own
+        if name in os.environ:
+            raise RuntimeError(f"{name} is already a test-run marker: give each module its own")
         self.marker = f"{name}={os.getpid()}-{time.time_ns()}".encode()
         os.environ[name] = self.marker.decode().split("=", 1)[1]
 

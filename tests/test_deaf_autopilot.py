@@ -31,7 +31,7 @@ from cloverleaf.text import format_summary
 
 pytestmark = pytest.mark.slow
 CLI = [sys.executable, "-m", "cloverleaf.cli", "--log-level", "warning"]
-MARK = Marked("CLOVERLEAF_TEST_RUN")
+MARK = Marked("CLOVERLEAF_DEAF_AUTOPILOT_RUN")
 M = mavutil.mavlink
 # the drops end before the simulated vehicle stops streaming to a peer it has not heard from
 # (sim.ardupilot.endpoint.PEER_TIMEOUT_S, 10 s): telemetry flows throughout, as the issue asks

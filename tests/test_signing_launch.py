@@ -19,7 +19,7 @@ from cloverleaf.protocol.mavlink.signing import parse_key
 pytestmark = pytest.mark.slow
 
 CLI = [sys.executable, "-m", "cloverleaf.cli"]
-MARK = Marked("CLOVERLEAF_TEST_RUN")
+MARK = Marked("CLOVERLEAF_SIGNING_LAUNCH_RUN")
 M = mavutil.mavlink
 
 
