@@ -56,6 +56,7 @@ class TimeHandling:
         self._left_guided_at: float | None = None  # when the mode last went from GUIDED to another
         self._reengaged_for: float | None = None  # the loss a re-engagement answered
         self._streams_asked_at = -1e9
+        self._rebooted = False  # the time base was lost to a restart, not yet re-paired
 
     def _request_streams(self) -> None:
         """At start, and again after a reboot (an autopilot forgets SET_MESSAGE_INTERVAL)."""
@@ -97,12 +98,15 @@ class TimeHandling:
                 if ev.restart:
                     self._lost_at = time.monotonic()
                 log.warning("%s: autopilot %s: time base dropped, attitude stream stopped", vid, ev.what)
-                self._request_streams()  # a reboot forgets SET_MESSAGE_INTERVAL
+                if ev.restart:  # a reboot forgets SET_MESSAGE_INTERVAL; a clock re-pairing does not
+                    self._rebooted = True
+                    self._request_streams()
                 self._reengage_after_reboot()
             elif ev.again:
                 log.warning("%s: time base re-paired by %s: resuming", vid, ev.what)
-                if time.monotonic() - self._streams_asked_at > 1.0:  # those sent at the loss may have met an
-                    self._request_streams()  # autopilot still booting
+                if self._rebooted and time.monotonic() - self._streams_asked_at > 1.0:  # those sent at the
+                    self._request_streams()  # loss may have met an autopilot still booting
+                self._rebooted = False
             else:
                 log.info("%s: time base paired by %s", vid, ev.what)
 

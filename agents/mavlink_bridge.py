@@ -266,13 +266,13 @@ class MavlinkBridge(TimeHandling):
             self._command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, speed, -1)
 
     def status_note(self) -> str:
-        rejected = self.commands.rejected
+        rejected, refused = self.commands.rejected, self.commands.counts.refused
         parts = [(self.mav.signing_problem(), bool(self.mav.signing_problem())),
                  ("mavlink link lost", self.link_lost),
                  (f"released: autopilot in {mode_name(self.mode)}, not GUIDED", self.mode not in (None, GUIDED)),
                  (self.commands.note(), self.commands.deaf), (self._time_note(), bool(self._time_note())),
                  (f"{self.fence_refusals} command(s) refused at the geofence", self.fence_refusals > 0),
-                 (f"{len(rejected)} command(s) rejected, last: {rejected[-1] if rejected else ''}", bool(rejected))]
+                 (f"{refused} command(s) rejected, last: {rejected[-1] if rejected else ''}", bool(rejected))]
         return "; ".join(text for text, on in parts if on)
 
     def close(self) -> None:

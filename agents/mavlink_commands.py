@@ -33,6 +33,7 @@ CONFIRM_EVERY_S = 1.0
 STALL_S = 0.5  # the reader checks every 0.1 s or faster; a longer gap is the process, not the autopilot
 LOG_EVERY_S = 10.0  # repeated refusals or timeouts of one command: one log line this often
 DEAF_AFTER_N = 2  # one lost ACK on a lossy radio is not a deaf autopilot
+KEEP_REJECTED = 20  # the refusals remembered by name (all are counted)
 
 
 @dataclass(frozen=True)
@@ -144,7 +145,7 @@ class ConfirmedCommands:
         self.deaf = False
         self.deaf_since = self.deaf_at = self.engaged_at = 0.0  # the last change: first unanswered send, when
         self._checked: float | None = None
-        self.rejected: list[str] = []  # "MAV_CMD_... MAV_RESULT_..." of every refusal
+        self.rejected: list[str] = []  # "MAV_CMD_... MAV_RESULT_..." of the last KEEP_REJECTED refusals
 
     @property
     def counts(self) -> CommandCounts:
@@ -194,6 +195,7 @@ class ConfirmedCommands:
             ours = self.tracker.acked(msg.command, result.removeprefix("MAV_RESULT_"), ok, time.monotonic())
         if ours and not ok:
             self.rejected.append(f"{enum_name('MAV_CMD', msg.command)} {result}")
+            del self.rejected[:-KEEP_REJECTED]  # an autopilot refusing the speed every second, for hours
 
     def check(self, now: float) -> bool | None:
         """Expire what is unanswered; True/False when the autopilot has just gone deaf / hears us

@@ -8,6 +8,7 @@ the processes' runtime configurations.
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass, field
 
 from cloverleaf.agents.faults import PlanFaultSettings
@@ -61,7 +62,7 @@ def reboot_at(text: str) -> tuple[str, float, float]:
         t, g = float(at), float(gone or 8.0)
     except ValueError:
         t = g = -1.0
-    if not vehicle or t < 0 or g < 0:
+    if not vehicle or not (0 <= t < math.inf and 0 <= g < math.inf):  # (nan: never due, and it blocks the rest)
         raise argparse.ArgumentTypeError(f"expected VEHICLE@SECONDS[:GPS_GONE_S], got {text!r}")
     return vehicle, t, g
 

@@ -16,6 +16,7 @@ outside the simulator, each with its own time stamp and position uncertainty.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -142,15 +143,24 @@ class TargetSource:
         self._on_time(boot)
         if t is None:
             return  # no time base (yet, or since a reboot): counted, and said once per interval
+        lat, lon = msg.lat / 1e7, msg.lon / 1e7
+        if not (abs(lat) <= 90.0 and abs(lon) <= 180.0) or (msg.lat, msg.lon) == (0, 0):
+            # (0, 0): ArduPilot sends GLOBAL_POSITION_INT before it has a position (GCS_Common.cpp
+            # send_global_position_int ignores get_location's result); every peer would drop the rest
+            self.dropped += 1
+            if self.dropped == 1 or self.dropped % 100 == 0:
+                log.warning("%s: %s from system %d at no position (%.7f, %.7f): dropped (%d so far)", self.sender,
+                            kind, self.cfg.sysid, lat, lon, self.dropped)
+            return
         if kind == "GLOBAL_POSITION_INT":
             gps_vel = (cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
-            self.publish(t, msg.lat / 1e7, msg.lon / 1e7, gps_vel, self.cfg.sigma_m, self.cfg.vel_sigma_m_s)
+            self.publish(t, lat, lon, gps_vel, self.cfg.sigma_m, self.cfg.vel_sigma_m_s)
         else:
-            cov = [c for c in msg.position_cov[:2] if c > 0]
+            cov = [c for c in msg.position_cov[:2] if 0 < c < math.inf]  # (NaN: not said)
             sigma = max(cov) ** 0.5 if cov else self.cfg.sigma_m
-            has_vel = bool(msg.est_capabilities & 0b10)
-            vel = (float(msg.vel[0]), float(msg.vel[1])) if has_vel else None
-            self.publish(t, msg.lat / 1e7, msg.lon / 1e7, vel, sigma, self.cfg.vel_sigma_m_s)
+            vel = (float(msg.vel[0]), float(msg.vel[1]))
+            has_vel = bool(msg.est_capabilities & 0b10) and all(math.isfinite(v) for v in vel)
+            self.publish(t, lat, lon, vel if has_vel else None, sigma, self.cfg.vel_sigma_m_s)
 
     def _on_time(self, boot: TimeBase) -> None:
         """Log what happened to the time base, and the fixes it could not stamp."""

@@ -45,6 +45,7 @@ SIGNATURE_LEN = 13  # link id (1), timestamp (6), signature (6)
 UNSIGNED_ACCEPTED = frozenset({109, 166})
 MARK_EVERY_S = 10.0
 MAX_KEY_FILE = 4096
+MAX_TIMESTAMP = 2**48 - 1  # six bytes on the wire: a mark beyond it is a corrupt file, not a time
 
 
 class SigningKeyError(ValueError):
@@ -127,24 +128,44 @@ class TimestampMark:
         return max(ticks(time.time() if unix_s is None else unix_s), self._read() + 1)
 
     def _read(self) -> int:
-        try:
-            return int(self.path.read_text().strip() or 0)
-        except (OSError, ValueError):
+        try:  # (non-blocking: a FIFO in its place must not hang the start)
+            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)
+        except OSError:
             return 0
+        with os.fdopen(fd) as f:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                self._cannot("not a regular file")
+                return 0
+            try:
+                mark = int(f.read(64).strip() or 0)
+            except (OSError, ValueError, UnicodeDecodeError):
+                mark = 0
+        if not 0 <= mark < MAX_TIMESTAMP:
+            self._cannot(f"a mark of {mark}, beyond any signing timestamp")
+            return 0
+        return mark
+
+    def _cannot(self, why: str) -> None:
+        if not self._warned:
+            self._warned = True
+            log.warning("cannot keep the signing timestamp in %s (%s): relying on this host's clock", self.path, why)
 
     def save(self, timestamp: int) -> None:
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o600)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK, 0o600)
         except OSError as exc:
-            if not self._warned:
-                self._warned = True
-                log.warning("cannot keep the signing timestamp in %s (%s): relying on this host's clock",
-                            self.path, exc.strerror)
+            self._cannot(exc.strerror or str(exc))
+            return
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            self._cannot("not a regular file")
             return
         with os.fdopen(fd, "r+") as f:
             fcntl.flock(f, fcntl.LOCK_EX)
-            with contextlib.suppress(ValueError):
-                timestamp = max(timestamp, int(f.read().strip() or 0))
+            with contextlib.suppress(ValueError, UnicodeDecodeError):
+                kept = int(f.read(64).strip() or 0)
+                if kept < MAX_TIMESTAMP:  # (a corrupt mark is overwritten)
+                    timestamp = max(timestamp, kept)
             f.seek(0)
             f.truncate()
             f.write(f"{timestamp}\n")

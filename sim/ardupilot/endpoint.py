@@ -157,7 +157,8 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
         self.next_due_s = {mid: t for mid in self.intervals_s}
         self.asked.clear()
         self.upload = None
-        self.sysid = self.mav.srcSystem = int(self.params["SYSID_THISMAV"])  # SYSID_THISMAV takes effect at boot
+        # SYSID_THISMAV takes effect at boot, into mavlink_system.sysid, a uint8_t: an INT16 of 300 is 44
+        self.sysid = self.mav.srcSystem = int(self.params["SYSID_THISMAV"]) % 256
         self.last_attitude_target_ms = self.last_attitude_ms = None  # stamps of the old boot
         mode = self.mode_name
         self.autopilot.reboot(int(self.params["INITIAL_MODE"]), self._x, float(self.params["AIRSPEED_CRUISE"]))
