@@ -51,6 +51,7 @@ class TimeBase:
         self.source = source  # "gps" (SYSTEM_TIME) or "host" (the host clock at receipt)
         self.boot = BootClock()
         self.newest_ms: int | None = None
+        self._boot_first_ms: int | None = None  # the first stamp after the last reboot seen, until re-paired
         self.system_times = 0  # SYSTEM_TIME messages seen
         self.had_gps = False  # since the last loss
         self.lost_what: str | None = None  # why the mapping is down, after a loss
@@ -144,8 +145,13 @@ class TimeBase:
     def _boot_stamp(self, boot_ms: int) -> None:
         newest = self.newest_ms
         if newest is not None and boot_ms < newest - STEP_BACK_S * 1000.0:
+            # while already down after a reboot, a step back to within a second of the new boot's
+            # first stamp is another reboot; one above that follows a late stamp of the old boot
+            again = self._boot_first_ms is not None and boot_ms < self._boot_first_ms + STEP_BACK_S * 1000.0
             self.newest_ms = boot_ms
-            self._lose(f"rebooted (boot clock stepped back {(newest - boot_ms) / 1000.0:.1f} s)", restart=True)
+            if self.valid or self._boot_first_ms is None or again:
+                self._boot_first_ms = boot_ms
+                self._lose(f"rebooted (boot clock stepped back {(newest - boot_ms) / 1000.0:.1f} s)", restart=True)
             return
         self.newest_ms = boot_ms if newest is None else max(newest, boot_ms)
 
@@ -154,6 +160,8 @@ class TimeBase:
         if not self.valid:  # nothing to drop (never established, or already dropped)
             if self.losses:
                 self.lost_what = what
+                if restart:  # rebooted again before it was re-paired: it has forgotten its settings again
+                    self._events.append(TimeEvent(True, what, restart=True))
             return
         self.boot.offset_s = None
         self.lost_what, self.losses = what, self.losses + 1
@@ -163,6 +171,7 @@ class TimeBase:
         self._since = None
 
     def _paired(self, by: str) -> None:
+        self._boot_first_ms = None
         self._events.append(TimeEvent(False, by, again=self.losses > 0))
         self.lost_what = None
         self._unstamped.clear()
