@@ -74,6 +74,15 @@ def test_found_a_sysid_thismav_beyond_a_byte_does_not_crash_the_vehicle_at_its_n
     g.close()
 
 
+def test_found_get_message_interval_of_a_message_id_beyond_16_bits_does_not_kill_the_vehicle(vehicle):
+    g = gcs(vehicle)
+    for mid in (70000, -5, 1e30, 12345):  # was: struct.error out of the vehicle's poll (the simulator died)
+        assert command(g, M.MAV_CMD_GET_MESSAGE_INTERVAL, mid).result == M.MAV_RESULT_FAILED  # as ArduPilot
+    assert vehicle.thread.is_alive() and recv(g, "ATTITUDE") is not None
+    assert command(g, M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE).result == M.MAV_RESULT_ACCEPTED
+    g.close()
+
+
 def test_absurd_commands_and_requests_are_answered_and_the_vehicle_flies_on(vehicle):
     g = gcs(vehicle)
     r = M

@@ -19,6 +19,7 @@ import logging
 import math
 import select
 import socket
+import struct
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -266,6 +267,6 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
             elif not (self._dispatch(kind, msg, addr) or self.mission_message(kind, msg, addr)
                       or self.service(kind, msg, addr)):
                 self.counters.unexpected += 1
-        except (ValueError, TypeError, OverflowError) as exc:  # absurd field values
+        except (ValueError, TypeError, OverflowError, struct.error) as exc:  # absurd field values
             self.counters.unexpected += 1
             log.debug("%s: ignored %s: %s", self.vehicle_id, kind, exc)

@@ -8,7 +8,8 @@ send (`telemetry.DEFAULT_INTERVALS_S`).
   ArduPilot then sends no faster than 80% of its main loop (set_ap_message_interval) and
   answers ACCEPTED; the simulated autopilot's loop is the simulator's step, so a rate
   beyond it streams at the step rate, ACCEPTED as ArduPilot does, with a STATUSTEXT
-  saying the rate it got, and GET_MESSAGE_INTERVAL reports it.
+  saying the rate it got, and GET_MESSAGE_INTERVAL reports it (a message it cannot send,
+  or an id beyond 16 bits: 0 and FAILED, handle_command_get_message_interval).
 - REQUEST_DATA_STREAM (handle_request_data_stream): start_stop 1 sets every message of
   the stream group (ArduPlane's SRx_ groups: GCS_Mavlink.cpp STREAM_*_msgs) to the asked
   rate, 0 stops them; ALL sets every group. No answer.
@@ -96,6 +97,10 @@ class StreamHandling:
             self._set_interval(mid, interval_s, addr)
             self._ack(cmd, M.MAV_RESULT_ACCEPTED, msg, addr)
         elif cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
+            if mid not in DEFAULT_INTERVALS_S:  # beyond 16 bits or not sent: 0 and FAILED, as
+                self._send(self.mav.message_interval_encode(mid & 0xFFFF, 0), addr)  # handle_command_get_
+                self._ack(cmd, M.MAV_RESULT_FAILED, msg, addr)  # message_interval answers
+                return True
             interval = self.intervals_s.get(mid)
             interval_us = 0 if interval is None else (round(interval * 1e6) if interval > 0 else -1)
             self._send(self.mav.message_interval_encode(mid, interval_us), addr)
