@@ -163,16 +163,16 @@ class MavlinkBridge(TimeHandling):
             if t is not None:
                 north, east = global_e7_to_ned(msg.lat, msg.lon, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
                 self._pos = Position(t, north, east, cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
-        elif kind == "ATTITUDE":
+        elif kind == "ATTITUDE" and math.isfinite(msg.roll) and math.isfinite(msg.yaw):  # (NaN: dropped)
             t = self._mission_s(msg.time_boot_ms, kind)
             if t is not None:
                 self._att = (Attitude(t, float(msg.roll), float(msg.yaw)), int(msg.time_boot_ms))
                 if self._pos is not None:
                     self._state = compose(self._pos, self._att[0], self._airspeed, self._wind) or self._state
                 self._command_for(*self._att)
-        elif kind == "VFR_HUD":
+        elif kind == "VFR_HUD" and math.isfinite(msg.airspeed):
             self._airspeed = float(msg.airspeed)
-        elif kind == "WIND":
+        elif kind == "WIND" and math.isfinite(msg.direction) and math.isfinite(msg.speed):
             self._wind = wind_from_mavlink(msg.direction, msg.speed)
         elif kind == "COMMAND_ACK":
             self.commands.on_ack(msg, self.cfg.sysid)

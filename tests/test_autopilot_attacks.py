@@ -192,6 +192,31 @@ def test_found_a_gps_time_that_flips_between_two_values_does_not_storm_the_autop
         sink.close()
 
 
+def test_found_nan_telemetry_does_not_make_a_nan_state():
+    import numpy as np
+
+    bridge, sink = sink_bridge()
+    try:
+        now, nan = time.monotonic(), math.nan
+        bridge._on_message(system_time(START_UNIX + 10, 5000), now)
+        bridge._on_message(mavlink2.MAVLink_global_position_int_message(5000, 400000000, -860000000, 0, 90000,
+                                                                        2000, 0, 0, 0), now)
+        for k, bad in enumerate((mavlink2.MAVLink_vfr_hud_message(nan, 20, 0, 50, 0, 0),
+                                 mavlink2.MAVLink_wind_message(nan, 3.0, 0.0),
+                                 mavlink2.MAVLink_attitude_message(5000, nan, 0, nan, 0, 0, 0),
+                                 None)):
+            bridge._on_message(mavlink2.MAVLink_vfr_hud_message(20.0, 20, 0, 50, 0, 0), now)
+            if bad is not None:
+                bridge._on_message(bad, now)
+            bridge._on_message(mavlink2.MAVLink_attitude_message(5010 + k, 0.1, 0, 0.2, 0, 0, 0), now)
+            st = bridge.state()
+            assert st is not None and np.all(np.isfinite(st.x)) and np.all(np.isfinite(st.wind_ne_m_s)), bad
+            assert math.isfinite(st.bank_rad)  # was: airspeed, wind or yaw NaN in the state the agent plans from
+    finally:
+        bridge.close()
+        sink.close()
+
+
 class _Mav:
     peer = (1, 1)
 
