@@ -143,6 +143,9 @@ def run_sim(s: SimSettings) -> int:
     unknown = sorted({vid for vid, _, _ in s.reboot} - {v.id for v in scenario.vehicles})
     if unknown or (s.reboot and not ports):
         raise ScenarioError(f"--reboot: {'no vehicle ' + ', '.join(unknown) if unknown else 'needs --link mavlink'}")
+    late = [f"{vid}@{at:g}" for vid, at, _ in s.reboot if at > scenario.duration_s]  # (it would never happen)
+    if late:
+        raise ScenarioError(f"--reboot {', '.join(late)}: after the mission's end ({scenario.duration_s:g} s)")
     f = s.fixes
     fixes = FixOptions(source=f.target_fixes, noise_m=f.fix_noise_m, rate_hz=f.fix_rate_hz, dropout=f.fix_dropout,
                        outages=f.fix_outages, rover_ports=_count(f.rover_ports, "--rover-ports", len(scenario.targets)),

@@ -118,6 +118,14 @@ def test_found_reboot_times_that_never_come_are_refused(text):
         reboot_at(text)
 
 
+def test_found_a_reboot_after_the_missions_end_is_refused(scenario_dir, capsys):
+    from cloverleaf.cli import main
+
+    # was: accepted, and the reboot never happened
+    assert main(["sim", str(scenario_dir / "case2.toml"), "--link", "mavlink", "--reboot", "uav1@99999"]) == 2
+    assert "after the mission's end" in capsys.readouterr().err
+
+
 def test_connect_timeout_values():
     assert connect_timeout(0.0, 5.0) == 0.0 and connect_timeout(None, math.inf) == math.inf
     for bad in (-1.0, math.nan):
