@@ -71,6 +71,16 @@ def test_found_a_timestamp_mark_that_is_a_fifo_neither_hangs_the_start_nor_raise
     assert in_thread(lambda: mark.save(5)) is None  # was: io.UnsupportedOperation (the reader thread died)
 
 
+def test_found_a_timestamp_mark_that_is_a_symlink_is_not_written_through(tmp_path):
+    key = tmp_path / "signing.key"
+    write_new_key(key)
+    victim = tmp_path / "notes.txt"
+    victim.write_text("precious\n")
+    (tmp_path / "signing.key.timestamp").symlink_to(victim)
+    TimestampMark.beside(key).save(12345)
+    assert victim.read_text() == "precious\n"  # was: truncated and overwritten with the timestamp
+
+
 @pytest.mark.parametrize("text", ["9" * 30, str(2**48), "-5", "garbage", "\xff\xfe"])
 def test_found_a_corrupt_timestamp_mark_is_ignored_and_overwritten(tmp_path, text):
     key = tmp_path / "signing.key"

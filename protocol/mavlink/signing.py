@@ -152,7 +152,8 @@ class TimestampMark:
 
     def save(self, timestamp: int) -> None:
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK, 0o600)
+            # (never through a link: one planted beside the key would have its target truncated)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK | os.O_NOFOLLOW, 0o600)
         except OSError as exc:
             self._cannot(exc.strerror or str(exc))
             return
