@@ -33,6 +33,7 @@ from cloverleaf.protocol.mavlink.modes import GUIDED, mode_name
 log = logging.getLogger(__name__)
 
 REBOOT_MODE_WINDOW_S = 3.0  # a mode change this near a reboot is the reboot's, not a pilot's
+STREAMS_QUIET_S = 3.0  # no ATTITUDE this long while the autopilot still beats: its streams were stopped
 
 
 class TimeHandling:
@@ -44,6 +45,7 @@ class TimeHandling:
     _held_at: tuple[float, float] | None
     _plan: Any
     _last_speed_cmd: tuple[float, float] | None
+    link_lost: bool
 
     commands: Any  # agents.mavlink_commands.ConfirmedCommands
 
@@ -57,6 +59,8 @@ class TimeHandling:
         self._reengaged_for: float | None = None  # the loss a re-engagement answered
         self._streams_asked_at = -1e9
         self._rebooted = False  # the time base was lost to a restart, not yet re-paired
+        self._attitude_at: float | None = None  # (monotonic) the last ATTITUDE received
+        self.streams_quiet = False
 
     def _request_streams(self) -> None:
         """At start, and again after a reboot (an autopilot forgets SET_MESSAGE_INTERVAL)."""
@@ -72,7 +76,27 @@ class TimeHandling:
         """Dropped after a loss, not yet re-paired (not: never established yet)."""
         return not self.timebase.valid and self.timebase.lost_what is not None
 
+    def _watch_streams(self, now: float) -> None:
+        """The telemetry the bridge lives on stopped while heartbeats go on (a ground station's
+        REQUEST_DATA_STREAM 0 on this port — ArduPilot's rates belong to the channel — or SRn_
+        rates of 0): not engaged, said once, the streams asked for again every STREAMS_QUIET_S. Not
+        released to the team: a lockstep simulator that waits for a slow agent is as quiet."""
+        since = now - (self._attitude_at if self._attitude_at is not None else now)
+        quiet = since > STREAMS_QUIET_S and not self.link_lost
+        if quiet and now - self._streams_asked_at > STREAMS_QUIET_S:
+            if not self.streams_quiet:
+                log.warning("%s: no ATTITUDE for %.0f s while the autopilot beats: streams stopped? asking again",
+                            self.cfg.vehicle_id, since)
+                self._plan = None  # the agent replans once they are back
+            self.streams_quiet = True
+            self._request_streams()
+        elif not quiet and self.streams_quiet:
+            self.streams_quiet = False
+            log.warning("%s: telemetry streams back", self.cfg.vehicle_id)
+
     def _mission_s(self, boot_ms: int, kind: str = "") -> float | None:
+        if kind == "ATTITUDE":
+            self._attitude_at = time.monotonic()
         host = time.time() if self.cfg.time_source == "host" else None
         t = self.timebase.mission_s(int(boot_ms), self.clock, host, kind)
         self._on_time_events()
@@ -130,4 +154,6 @@ class TimeHandling:
         self._command_long(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
 
     def _time_note(self) -> str:
-        return self.timebase.note()
+        """The time base's trouble and the streams', for the status note ("" if none)."""
+        quiet = "no telemetry streams from the autopilot (asking again)" if self.streams_quiet else ""
+        return "; ".join(n for n in (self.timebase.note(), quiet) if n)

@@ -120,6 +120,7 @@ class MavlinkBridge(TimeHandling):
             last, lo, hi = self._last_speed_cmd, self.cfg.speed_min_m_s, self.cfg.speed_max_m_s
             self.commands.probe(now, None if last is None else self.params.clamp_speed(last[1], lo, hi))
         self.params.ask(self.mav, now)
+        self._watch_streams(now)
 
     # -- telemetry ------------------------------------------------------------------
     def _read_loop(self) -> None:
@@ -201,8 +202,8 @@ class MavlinkBridge(TimeHandling):
         return self.mode == GUIDED and not self.link_lost and not self.mav.signing_problem()
 
     def health(self) -> LinkHealth:
-        deaf = self.commands.deaf
-        return LinkHealth(engaged=self._commanding() and self._state is not None and not deaf and self.time_valid,
+        deaf, live = self.commands.deaf, self.time_valid and not self.streams_quiet  # (quiet: not released)
+        return LinkHealth(engaged=self._commanding() and self._state is not None and not deaf and live,
                           note=self.status_note(), dropped=self.mav.foreign,
                           released=self.mode not in (None, GUIDED) or deaf or self.time_lost,
                           limits=self.params.limits(), commands=self.commands.counts.as_pairs())

@@ -137,3 +137,21 @@ def test_found_a_reboot_storm_with_engage_ends_engaged_in_guided(vehicle):
         assert not bridge.health().released
     finally:
         bridge.close()
+
+
+def test_found_a_ground_station_that_stops_the_streams_on_the_bridges_port_is_noticed(vehicle, caplog):
+    bridge = make_bridge(vehicle)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.health().engaged)
+        g = gcs(vehicle)
+        with caplog.at_level(logging.WARNING):
+            g.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0)  # every stream off (the port's)
+            frozen = bridge.state().t_s
+            # was: the state frozen for good, engaged, and not a word
+            assert wait(lambda: "streams stopped? asking again" in caplog.text, 15.0)
+            assert wait(lambda: bridge.state().t_s > frozen + 2.0 and bridge.health().engaged, 15.0)
+        assert "telemetry streams back" in caplog.text
+        g.close()
+    finally:
+        bridge.close()
