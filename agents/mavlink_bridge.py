@@ -120,6 +120,7 @@ class MavlinkBridge(TimeHandling):
             last, lo, hi = self._last_speed_cmd, self.cfg.speed_min_m_s, self.cfg.speed_max_m_s
             self.commands.probe(now, None if last is None else self.params.clamp_speed(last[1], lo, hi))
         self.params.ask(self.mav, now)
+        self._watch_streams(now)
 
     # -- telemetry ------------------------------------------------------------------
     def _read_loop(self) -> None:
@@ -163,16 +164,16 @@ class MavlinkBridge(TimeHandling):
             if t is not None:
                 north, east = global_e7_to_ned(msg.lat, msg.lon, self.cfg.home_lat_deg, self.cfg.home_lon_deg)
                 self._pos = Position(t, north, east, cm_s_to_m_s(msg.vx), cm_s_to_m_s(msg.vy))
-        elif kind == "ATTITUDE":
+        elif kind == "ATTITUDE" and math.isfinite(msg.roll) and math.isfinite(msg.yaw):  # (NaN: dropped)
             t = self._mission_s(msg.time_boot_ms, kind)
             if t is not None:
                 self._att = (Attitude(t, float(msg.roll), float(msg.yaw)), int(msg.time_boot_ms))
                 if self._pos is not None:
                     self._state = compose(self._pos, self._att[0], self._airspeed, self._wind) or self._state
                 self._command_for(*self._att)
-        elif kind == "VFR_HUD":
+        elif kind == "VFR_HUD" and math.isfinite(msg.airspeed):
             self._airspeed = float(msg.airspeed)
-        elif kind == "WIND":
+        elif kind == "WIND" and math.isfinite(msg.direction) and math.isfinite(msg.speed):
             self._wind = wind_from_mavlink(msg.direction, msg.speed)
         elif kind == "COMMAND_ACK":
             self.commands.on_ack(msg, self.cfg.sysid)
@@ -201,8 +202,8 @@ class MavlinkBridge(TimeHandling):
         return self.mode == GUIDED and not self.link_lost and not self.mav.signing_problem()
 
     def health(self) -> LinkHealth:
-        deaf = self.commands.deaf
-        return LinkHealth(engaged=self._commanding() and self._state is not None and not deaf and self.time_valid,
+        deaf, live = self.commands.deaf, self.time_valid and not self.streams_quiet  # (quiet: not released)
+        return LinkHealth(engaged=self._commanding() and self._state is not None and not deaf and live,
                           note=self.status_note(), dropped=self.mav.foreign,
                           released=self.mode not in (None, GUIDED) or deaf or self.time_lost,
                           limits=self.params.limits(), commands=self.commands.counts.as_pairs())
@@ -266,13 +267,13 @@ class MavlinkBridge(TimeHandling):
             self._command_long(M.MAV_CMD_DO_CHANGE_SPEED, 0, speed, -1)
 
     def status_note(self) -> str:
-        rejected = self.commands.rejected
+        rejected, refused = self.commands.rejected, self.commands.counts.refused
         parts = [(self.mav.signing_problem(), bool(self.mav.signing_problem())),
                  ("mavlink link lost", self.link_lost),
                  (f"released: autopilot in {mode_name(self.mode)}, not GUIDED", self.mode not in (None, GUIDED)),
                  (self.commands.note(), self.commands.deaf), (self._time_note(), bool(self._time_note())),
                  (f"{self.fence_refusals} command(s) refused at the geofence", self.fence_refusals > 0),
-                 (f"{len(rejected)} command(s) rejected, last: {rejected[-1] if rejected else ''}", bool(rejected))]
+                 (f"{refused} command(s) rejected, last: {rejected[-1] if rejected else ''}", bool(rejected))]
         return "; ".join(text for text, on in parts if on)
 
     def close(self) -> None:
