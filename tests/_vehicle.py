@@ -15,6 +15,15 @@ from cloverleaf.sim.ardupilot.telemetry import Stamping
 START_UNIX = 1_797_000_000.0  # the mission's start (UTC) in these tests
 
 
+def wait(cond, timeout=15.0):
+    """True as soon as cond() is (polled every 20 ms), else cond() at the deadline: generous,
+    so a slow machine only takes longer."""
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return cond()
+
+
 class Vehicle:
     """One simulated vehicle endpoint serviced on a thread, flying a kinematic model."""
 

@@ -13,7 +13,7 @@ import threading
 import time
 
 import pytest
-from _vehicle import START_UNIX, make_bridge
+from _vehicle import START_UNIX, make_bridge, wait
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -37,12 +37,6 @@ from cloverleaf.protocol.mavlink.signing import (
 M = mavutil.mavlink
 SCENARIO = Limits(speed_min_m_s=11.176, speed_max_m_s=26.822, accel_max_m_s2=3.0, bank_max_rad=math.radians(30))
 
-
-def wait(cond, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return cond()
 
 
 def in_thread(fn, timeout=3.0):

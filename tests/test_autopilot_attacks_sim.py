@@ -9,7 +9,7 @@ import threading
 import time
 
 import pytest
-from _vehicle import START_UNIX, command, gcs, make_bridge, recv
+from _vehicle import START_UNIX, command, gcs, make_bridge, recv, wait
 from pymavlink import mavutil
 
 from cloverleaf.protocol.codec import decode
@@ -19,12 +19,6 @@ from cloverleaf.target_source import SourceConfig, TargetSource
 
 M = mavutil.mavlink
 
-
-def wait(cond, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return cond()
 
 
 # --------------------------------------------------------------------------- the target source

@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from _udp_proxy import UdpProxy
-from _vehicle import START_UNIX
+from _vehicle import START_UNIX, wait
 from pymavlink import mavutil
 
 from cloverleaf.agents.config import BridgeConfig
@@ -27,12 +27,6 @@ from cloverleaf.protocol.mavlink.units import quaternion_to_roll
 
 M = mavutil.mavlink
 
-
-def wait(cond, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return cond()
 
 
 def fast_steep_plan() -> Plan:

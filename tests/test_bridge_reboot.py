@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from _vehicle import Vehicle, make_bridge
+from _vehicle import Vehicle, make_bridge, wait
 
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.sim.ardupilot.autopilot import MODES
@@ -24,12 +24,6 @@ def turning_plan() -> Plan:
     return Plan(t, np.tile([0.0, 0, 15.0, 0], (11, 1)), np.tile([0.0, math.radians(15.0)], (11, 1)), (0.0, 0.0),
                 91.44)
 
-
-def wait(cond, timeout=5.0):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return cond()
 
 
 def bridge_commands(vehicle, since_s):

@@ -10,7 +10,7 @@ from types import SimpleNamespace
 
 import numpy as np
 from _udp_proxy import UdpProxy
-from _vehicle import START_UNIX
+from _vehicle import START_UNIX, wait
 
 from cloverleaf.agents.config import BridgeConfig
 from cloverleaf.agents.mavlink_bridge import MavlinkBridge
@@ -24,12 +24,6 @@ def turning_plan(bank_deg: float = 15.0) -> Plan:
     return Plan(t, np.tile([0, 0, 15.0, 0], (11, 1)).astype(float), np.tile([0.0, math.radians(bank_deg)], (11, 1)),
                 (0.0, 0.0), 91.44)
 
-
-def wait(cond, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.01)
-    return cond()
 
 
 def bridge_via(port, scenario, **kw):

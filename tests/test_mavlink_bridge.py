@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from _vehicle import START_UNIX, Vehicle, make_bridge
+from _vehicle import START_UNIX, Vehicle, make_bridge, wait
 from pymavlink import mavutil
 
 from cloverleaf.kernel.config import Fence
@@ -25,12 +25,6 @@ def turning_plan(bank_deg: float = 15.0, north_m: float = 0.0) -> Plan:
     states = np.tile([north_m, 0, 15.0, 0], (11, 1)).astype(float)
     return Plan(t, states, np.tile([0.0, math.radians(bank_deg)], (11, 1)), (0.0, 0.0), 91.44)
 
-
-def wait(cond, timeout=5.0):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return cond()
 
 
 def gcs_set_mode(vehicle, mode):

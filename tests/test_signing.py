@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from _vehicle import START_UNIX, Vehicle, make_bridge
+from _vehicle import START_UNIX, Vehicle, make_bridge, wait
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -28,14 +28,6 @@ from cloverleaf.sim.ardupilot.signing import VehicleKey, VehicleSigning
 M = mavutil.mavlink
 GUIDED, LOITER = 15, 12
 
-
-def wait(cond, timeout=15.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 @pytest.fixture
