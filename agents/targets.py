@@ -11,24 +11,56 @@ from collections.abc import Sequence
 
 from cloverleaf.kernel.eventlog import EventLog
 from cloverleaf.kernel.plan import TargetTrack
+from cloverleaf.kernel.search import SearchSettings, TargetStart, search_aim, searching, start_filter
 from cloverleaf.kernel.target_filter import FilterSettings, Fix, TargetFilter
 
 log = logging.getLogger(__name__)
 
 
 class TargetBook:
-    def __init__(self, vehicle_id: str, targets: Sequence[str], settings: FilterSettings, event_log: EventLog) -> None:
+    def __init__(self, vehicle_id: str, targets: Sequence[str], settings: FilterSettings, event_log: EventLog,
+                 starts: Sequence[TargetStart] = (), search: SearchSettings | None = None) -> None:
+        """`starts`: what is known of the targets at the start (a cue or a handover fix: camera
+        detections only); `search`: plan on search aims (`plan_tracks`), not only estimates."""
         self.vehicle_id, self.ids, self.log = vehicle_id, tuple(targets), event_log
         self.filters = {t: TargetFilter(settings) for t in self.ids}
+        for st in starts:
+            if st.id in self.filters:
+                start_filter(self.filters[st.id], st)
+        self.search = search
         self.lost: set[str] = set()
+        self.future = 0  # fixes stamped later than now: counted and dropped
+        self.searching: set[str] = set()
 
-    def add(self, target: str, fix: Fix) -> bool:
-        """Apply a fix; False for a target this mission does not have."""
+    def add(self, target: str, fix: Fix, now_s: float | None = None) -> bool:
+        """Apply a fix; False for a target this mission does not have. A fix stamped more
+        than a second after `now_s` (when given) is from no clock of this mission: dropped."""
         f = self.filters.get(target)
         if f is None:
             return False
+        if now_s is not None and fix.t_s > now_s + 1.0:
+            self.future += 1
+            return True
         f.update(fix)
         return True
+
+    def plan_tracks(self, t_s: float, index: int, n_aircraft: int) -> list[TargetTrack]:
+        """What aircraft `index` of `n_aircraft` plans on at t_s: each target's estimate, or,
+        while it is to be searched for, this aircraft's search aim (`kernel.search`)."""
+        if self.search is None:
+            return self.tracks(t_s)
+        out = []
+        for tid in self.ids:
+            f = self.filters[tid]
+            if not f.ready():
+                continue
+            hunt = searching(f, t_s, self.search)
+            if hunt != (tid in self.searching):
+                (self.searching.add if hunt else self.searching.discard)(tid)
+                log.info("%s t=%.1f s: target %s: %s", self.vehicle_id, t_s, tid, "searching" if hunt else "tracking")
+                self.log.write("target_search" if hunt else "target_track", target=tid, t_s=t_s)
+            out.append(search_aim(f, t_s, index, n_aircraft, self.search) if hunt else f.track(t_s, False))
+        return out
 
     def ready(self) -> bool:
         return all(f.ready() for f in self.filters.values())
@@ -70,3 +102,9 @@ class TargetBook:
     @property
     def late_fixes(self) -> int:
         return sum(f.late for f in self.filters.values())
+
+    def dropped(self) -> dict[str, int]:
+        """Fixes counted and dropped, by why: late, not numbers, outside the gate or cue, from the future."""
+        fs = self.filters.values()
+        return {"late": self.late_fixes, "invalid": sum(f.invalid for f in fs), "gated": sum(f.gated for f in fs),
+                "future": self.future}

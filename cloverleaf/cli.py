@@ -98,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     run.add_argument("--insist", action="store_true", help=INSIST_HELP)
+    run.add_argument("--target-fixes", choices=("truth", "camera"), default="truth",
+                     help="truth: the agents plan on the true target; camera: only on what each aircraft's "
+                          "simulated detector finds ([detection] in the scenario)")
     run.set_defaults(func="cmd_run")
 
     launch = sub.add_parser("launch", help="start the simulator and one agent process per vehicle on this machine")

@@ -36,7 +36,8 @@ def cmd_run(args: argparse.Namespace) -> int:
              scenario.duration_s, scenario.planner.scheme)
     with tqdm(total=scenario.duration_s, unit="sim s", disable=args.quiet, file=sys.stderr,
               bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:
-        record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n))
+        record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n),
+                                 target_fixes=args.target_fixes)
     _write_outputs(args, record, summarize(record, window=args.window))
     return 0
 

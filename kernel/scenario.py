@@ -18,10 +18,13 @@ import numpy as np
 
 from cloverleaf.kernel.clock import MissionClock, parse_utc
 from cloverleaf.kernel.config import Fence, PlannerConfig, Weights
+from cloverleaf.kernel.detection_model import Cue, DetectionSettings
 from cloverleaf.kernel.file_limits import MAX_DEPTH, SCENARIO_MAX_BYTES, check_depth, read_limited
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
 from cloverleaf.kernel.scenario_tables import (
     camera_table,
+    cue_table,
+    detection_table,
     fence_table,
     filter_table,
     limits_table,
@@ -62,6 +65,7 @@ class TargetSpec:
     vel_north_m_s: float = 0.0
     vel_east_m_s: float = 0.0
     track: TrackPath | None = field(default=None, compare=False)  # a track file's path, if given
+    cue: Cue | None = None  # known only as a region (camera detections only: `--target-fixes camera`)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,6 +100,7 @@ class Scenario:
     start_unix_s: float | None = None  # the mission's start (UTC), if the file sets it
     fence: Fence = field(default_factory=Fence)
     filter: FilterSettings = field(default_factory=FilterSettings)
+    detection: DetectionSettings = field(default_factory=DetectionSettings)  # each aircraft's simulated detector
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
@@ -167,6 +172,7 @@ def _target(t: Table, base: Path, home: tuple[float, float], clock: MissionClock
         vel_east_m_s=t.num("vel_east_m_s", 0.0),
     )
     track_file = t.text("track_file", "")
+    spec = replace(spec, cue=cue_table(t.table("cue")))
     track = motion_table(t, spec, duration_s)
     t.done()
     if track_file and track is not None:
@@ -235,6 +241,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
     targets = tuple(_target(t, Path(source).parent, home_ll, clock, duration) for t in top.tables("targets"))
     fence = fence_table(top.table("fence"))
     estimation = filter_table(top.table("estimation"))
+    detection = detection_table(top.table("detection"))
     top.done()
     for kind, items in (("vehicles", vehicles), ("targets", targets)):
         ids = [i.id for i in items]
@@ -255,6 +262,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         start_unix_s=start,
         fence=fence,
         filter=estimation,
+        detection=detection,
         raw=_portable(data, Path(source).parent),
         **home_vals,
     )

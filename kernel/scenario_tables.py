@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from cloverleaf.kernel.config import Fence, Weights
+from cloverleaf.kernel.detection_model import Cue, DetectionSettings
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
 from cloverleaf.kernel.motion import constant_turn, stop_and_go, waypoints
 from cloverleaf.kernel.tables import Table, non_negative, positive, within
@@ -80,9 +81,40 @@ def filter_table(t: Table) -> FilterSettings:
     f = FilterSettings(accel_sigma_m_s2=t.num("accel_sigma_m_s2", d.accel_sigma_m_s2, positive),
                        initial_speed_sigma_m_s=t.num("initial_speed_sigma_m_s", d.initial_speed_sigma_m_s, positive),
                        lost_after_s=t.num("lost_after_s", d.lost_after_s, positive),
-                       stationary_gate_sigma=t.num("stationary_gate_sigma", d.stationary_gate_sigma, non_negative))
+                       stationary_gate_sigma=t.num("stationary_gate_sigma", d.stationary_gate_sigma, non_negative),
+                       gate_sigma=t.num("gate_sigma", d.gate_sigma, non_negative),
+                       restart_after_s=t.num("restart_after_s", d.restart_after_s, positive))
     t.done()
     return f
+
+
+def detection_table(t: Table) -> DetectionSettings:
+    d = DetectionSettings()
+    unit = within(0.0, 1.0)
+    s = DetectionSettings(
+        frame_hz=t.num("frame_hz", d.frame_hz, within(0.1, 100.0)),
+        p_detect=t.num("p_detect", d.p_detect, unit),
+        pixel_sigma_px=t.num("pixel_sigma_px", d.pixel_sigma_px, non_negative),
+        attitude_sigma_rad=math.radians(t.num("attitude_sigma_deg", math.degrees(d.attitude_sigma_rad),
+                                              within(0.0, 10.0))),
+        height_sigma_m=t.num("height_sigma_m", d.height_sigma_m, non_negative),
+        position_sigma_m=t.num("position_sigma_m", d.position_sigma_m, non_negative),
+        false_alarm=t.num("false_alarm", d.false_alarm, unit),
+        dropout=t.num("dropout", d.dropout, unit),
+        seed=t.integer("seed", d.seed, 0, 2 ** 31 - 1),
+    )
+    t.done()
+    return s
+
+
+def cue_table(t: Table) -> Cue | None:
+    """A target's `cue = { north_m, east_m, radius_m, vel_bound_m_s }`, None when not given."""
+    if not t.data:
+        return None
+    c = Cue(north_m=t.num("north_m"), east_m=t.num("east_m"), radius_m=t.num("radius_m", check=within(1.0, 5000.0)),
+            vel_bound_m_s=t.num("vel_bound_m_s", 0.0, within(0.0, 60.0)))
+    t.done()
+    return c
 
 
 def motion_table(t: Table, spec: Any, duration_s: float) -> TrackPath | None:

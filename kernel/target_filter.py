@@ -41,6 +41,12 @@ class FilterSettings:
     # stands still): otherwise a standing target's velocity noise, carried through the
     # 20 s horizon, moves the predicted target by metres. 0: never.
     stationary_gate_sigma: float = 2.0
+    # detections (sigma > 0) whose innovation lies beyond this many sigmas are dropped, not
+    # fused (a false alarm, a wild geolocation); 0: no gate (fixes as before)
+    gate_sigma: float = 0.0
+    # ... unless no fix was fused for this long: then the estimate is stale (the target may
+    # have turned out of view) and a fix inside the cue's reachable region restarts it
+    restart_after_s: float = 5.0
 
 
 class TargetFilter:
@@ -52,6 +58,27 @@ class TargetFilter:
         self.last_fix_s: float | None = None
         self.fixes = 0
         self.late = 0
+        self.invalid = 0  # not numbers a fix can hold
+        self.gated = 0  # outside the gate or the cue's reachable region
+        self.cue: tuple[float, float, float, float, float] | None = None  # (n, e, radius, speed bound, t)
+
+    def start_from(self, n_m: float, e_m: float, radius_m: float, vel_bound_m_s: float, t_s: float) -> None:
+        """Start from a cue: the target is somewhere within radius_m of (n, e), at most
+        vel_bound_m_s fast (0: unknown). Uniform over a disc of radius r is r/2 per axis,
+        so the estimate's 2-sigma circle is the cue's."""
+        v_sigma = vel_bound_m_s / 2.0 if vel_bound_m_s > 0 else self.settings.initial_speed_sigma_m_s
+        self.x = np.array([n_m, e_m, 0.0, 0.0])
+        self.P = np.diag([(radius_m / 2.0) ** 2] * 2 + [v_sigma ** 2] * 2)
+        self.t_s = t_s
+        self.cue = (n_m, e_m, radius_m, vel_bound_m_s, t_s)
+
+    def reachable(self, pos: np.ndarray, t_s: float) -> bool:
+        """Inside the region the cued target can have reached by t_s (no cue: anywhere)."""
+        if self.cue is None:
+            return True
+        n, e, r, vmax, t0 = self.cue
+        reach = r + (vmax if vmax > 0 else 3.0 * self.settings.initial_speed_sigma_m_s) * max(t_s - t0, 0.0)
+        return math.hypot(pos[0] - n, pos[1] - e) <= reach
 
     def _predict(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         assert self.x is not None
@@ -73,8 +100,19 @@ class TargetFilter:
         pos, vel = np.asarray(fix.pos_ne_m, float), np.asarray(fix.vel_ne_m_s, float)
         sizes = [*pos, *vel, fix.sigma_m, fix.vel_sigma_m_s, fix.t_s]
         if not all(math.isfinite(v) and abs(v) < MAX_ABS for v in sizes):
+            self.invalid += 1
             return False  # numbers no fix can hold (the door refuses them first; this keeps the maths finite)
         has_vel = fix.vel_sigma_m_s >= 0.0
+        if fix.sigma_m > 0.0 and not self.reachable(pos, fix.t_s):
+            self.gated += 1
+            return False
+        if fix.sigma_m > 0.0 and self.settings.gate_sigma > 0 and self.x is not None:
+            gate = self._gate(fix, pos)
+            if gate == "drop":
+                self.gated += 1
+                return False
+            if gate == "restart":
+                self.x = None
         if fix.sigma_m <= 0.0 and (fix.vel_sigma_m_s == 0.0 or (not has_vel and self.x is None)):
             self.x = np.concatenate([pos, vel if has_vel else np.zeros(2)])  # the truth
             self.P = np.zeros((4, 4))
@@ -97,20 +135,40 @@ class TargetFilter:
         self.fixes += 1
         return True
 
+    def _gate(self, fix: Fix, pos: np.ndarray) -> str:
+        """"fuse", "drop" (beyond the gate) or "restart" (beyond it, but the estimate is stale)."""
+        x, P = self._predict(fix.t_s)
+        nu = pos - x[:2]
+        S = P[:2, :2] + np.eye(2) * fix.sigma_m ** 2
+        if float(nu @ np.linalg.solve(S, nu)) <= self.settings.gate_sigma ** 2:
+            return "fuse"
+        stale = self.last_fix_s is None or fix.t_s - self.last_fix_s > self.settings.restart_after_s
+        return "restart" if stale else "drop"
+
+    def position_cov(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The estimate's position and its 2x2 covariance predicted to t_s (no stationary gate)."""
+        assert self.x is not None
+        if t_s <= self.t_s:
+            return self.x[:2].copy(), self.P[:2, :2].copy()
+        x, P = self._predict(t_s)
+        return x[:2], P[:2, :2]
+
     def ready(self) -> bool:
         return self.x is not None
 
     def lost(self, t_s: float) -> bool:
         return self.last_fix_s is not None and t_s - self.last_fix_s > self.settings.lost_after_s
 
-    def track(self, t_s: float | None = None) -> TargetTrack:
+    def track(self, t_s: float | None = None, hold_when_lost: bool = True) -> TargetTrack:
         """The estimate as the planner's constant-velocity track. Once the target is lost
         (no fix for `lost_after_s`) the track holds still where the estimate was when it
-        was lost: the team circles the last estimate instead of chasing a guess."""
+        was lost: the team circles the last estimate instead of chasing a guess (unless
+        not `hold_when_lost`: a team that searches when the estimate is too wide keeps the
+        prediction until then)."""
         if self.x is None:
             raise ValueError("no fix yet")
         lost_at = None if self.last_fix_s is None else self.last_fix_s + self.settings.lost_after_s
-        if t_s is not None and lost_at is not None and t_s > lost_at:
+        if hold_when_lost and t_s is not None and lost_at is not None and t_s > lost_at:
             x = self.x[:2] + self.x[2:] * (lost_at - self.t_s)
             return TargetTrack((float(x[0]), float(x[1])), (0.0, 0.0), t_s)
         if self.P.any() and self.standing():

@@ -15,15 +15,18 @@ from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.kernel.stats import SolveStats
 from cloverleaf.sim.fleet import Fleet
 from cloverleaf.sim.reporting.record import Recorder, RunRecord
+from cloverleaf.sim.truth.cameras import Cameras
 from cloverleaf.sim.truth.fixes import TargetFixes
 from cloverleaf.sim.truth.world import World
 
 
 class Mission:
-    """`fixes`: where the target fixes go (None: nowhere, as in the one-process run)."""
+    """`fixes`: where the target fixes go (None: nowhere, as in the one-process run);
+    `cameras`: the aircraft's simulated detectors, when only cameras find the target."""
 
-    def __init__(self, scenario: Scenario, fleet: Fleet, fixes: TargetFixes | None = None) -> None:
-        self.scenario, self.fleet, self.fixes = scenario, fleet, fixes
+    def __init__(self, scenario: Scenario, fleet: Fleet, fixes: TargetFixes | None = None,
+                 cameras: Cameras | None = None) -> None:
+        self.scenario, self.fleet, self.fixes, self.cameras = scenario, fleet, fixes, cameras
         self.world = World(scenario)
         self.recorder = Recorder(self.world)
         self.plans: dict[str, Plan] = {}  # the plan each vehicle flies now
@@ -44,6 +47,8 @@ class Mission:
         self.fleet.start(self.world)
         if self.fixes is not None:
             self.fixes.update(self.world)
+        if self.cameras is not None:
+            self.cameras.look(self.world)
 
     def step(self, lockstep: bool) -> None:
         """One simulator step under the fleet's controls; the fleet reports it (in lockstep
@@ -53,7 +58,12 @@ class Mission:
         self.fleet.after_step(w, lockstep)
         if self.fixes is not None:
             self.fixes.update(w)
+        if self.cameras is not None:
+            self.cameras.look(w)
         self.recorder.sample(self.plans)
 
     def finish(self, stats: dict[str, SolveStats], wall_s: float) -> RunRecord:
-        return self.recorder.finish(self.first_plans, stats, wall_s)
+        rec = self.recorder.finish(self.first_plans, stats, wall_s)
+        if self.cameras is not None:
+            rec.extra.estimation = self.cameras.extra()
+        return rec

@@ -21,6 +21,8 @@ class RunExtra:
     # camera's, and each flight-model airframe's own figures
     footprint_err_m: dict[str, list[float]] | None = None
     flight_model: dict[str, dict[str, Any]] | None = None
+    # camera detections only (`sim.truth.cameras`): the team's estimate and its detections
+    estimation: dict[str, Any] | None = None
     # the simulator process's: the vehicle side
     target_fixes: dict[str, Any] | None = None
     agent_states: list[tuple[float, str, str]] | None = None  # (mission s, agent, its new state)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.sim.reporting.estimation import estimation_figures
 from cloverleaf.sim.reporting.metrics import coverage_overlap, first_sight_index, in_view, percentiles_ms, ranges_m
 from cloverleaf.sim.reporting.record import RunRecord
 
@@ -119,6 +120,12 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
         out["interrupted"] = cut
     if window is not None:
         out["window"] = _window(rec, all_views, window)
+    if rec.extra.estimation is not None:  # camera detections only: what the team knew of each target
+        est = estimation_figures(rec.t_s, rec.target_ne, list(targets), rec.extra.estimation,
+                                 float(rec.t_s[-1]) if rec.t_s.size else 0.0)
+        for tid, figs in est.items():
+            targets[tid].update(figs)
+        out["detections"] = {k: rec.extra.estimation.get(k) for k in ("made", "false_alarms", "lost", "gated")}
     if rec.extra.sim_refused is not None:  # a run over the mesh: what each process refused, by reason
         out["refused"] = {"sim": rec.extra.sim_refused, **(rec.extra.agent_refused or {})}
     if rec.extra.commands:  # agents flying through autopilots: their commands, confirmed or not
