@@ -33,6 +33,7 @@ class DetectionSettings:
     position_sigma_m: float = 2.0  # the aircraft's own horizontal position (GNSS), each axis
     false_alarm: float = 0.0  # probability per frame of a detection of nothing, somewhere in the image
     dropout: float = 0.0  # probability a detection is lost before anyone fuses it (a lossy link)
+    blind: tuple[tuple[float, float], ...] = ()  # (from, to) mission s: every detector sees nothing (cloud, a reboot)
     seed: int = 23
 
 

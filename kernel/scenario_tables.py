@@ -102,8 +102,12 @@ def detection_table(t: Table) -> DetectionSettings:
         false_alarm=t.num("false_alarm", d.false_alarm, unit),
         dropout=t.num("dropout", d.dropout, unit),
         seed=t.integer("seed", d.seed, 0, 2 ** 31 - 1),
+        blind=tuple((a, b) for a, b in t.points("blind", 1, "[from_s, to_s]") or []),
     )
     t.done()
+    for a, b in s.blind:
+        if not 0 <= a < b:
+            raise t.error("blind", f"each window is [from_s, to_s] with 0 <= from_s < to_s, got [{a:g}, {b:g}]")
     return s
 
 

@@ -30,7 +30,7 @@ HANDOVER_SIGMA_M, HANDOVER_VEL_SIGMA_M_S = 5.0, 0.5  # a target without a cue: t
 class SearchSettings:
     track_sigma_m: float = 40.0  # an estimate wider than this (1 sigma) is searched for
     spacing_m: float = 60.0  # the spiral's ring spacing: about one footprint across
-    aim_speed_m_s: float = 12.0  # how fast the aim point moves along the spiral
+    aim_speed_m_s: float = 16.0  # how fast the aim point moves along the spiral
     max_radius_m: float = 600.0
     default_speed_m_s: float = 10.0  # the target's speed bound when nobody gave one
 
@@ -99,6 +99,16 @@ def searching(f: TargetFilter, t_s: float, s: SearchSettings) -> bool:
     return math.sqrt(max(float(np.linalg.eigvalsh(P).max()), 0.0)) > s.track_sigma_m
 
 
+def _speed_bound(f: TargetFilter, s: SearchSettings) -> float:
+    """How fast the target can be: the cue's bound, or its estimated speed plus two sigmas."""
+    assert f.x is not None
+    if f.cue is not None and f.cue[3] > 0:
+        return f.cue[3]
+    if f.last_fix_s is not None:
+        return float(np.hypot(f.x[2], f.x[3])) + 2.0 * math.sqrt(max(float(f.P[2, 2] + f.P[3, 3]) / 2.0, 0.0))
+    return s.default_speed_m_s
+
+
 def search_region(f: TargetFilter, t_s: float, s: SearchSettings) -> tuple[np.ndarray, float, float]:
     """(centre, radius, since): where the target can be at t_s and since when it is searched.
 
@@ -109,23 +119,49 @@ def search_region(f: TargetFilter, t_s: float, s: SearchSettings) -> tuple[np.nd
     mean, P = f.position_cov(t_s)
     two_sigma = 2.0 * math.sqrt(max(float(np.linalg.eigvalsh(P).max()), 0.0))
     since = f.last_fix_s if f.last_fix_s is not None else (f.cue[4] if f.cue is not None else f.t_s)
-    if f.cue is not None and f.cue[3] > 0:
-        bound = f.cue[3]
-    elif f.last_fix_s is not None:
-        bound = float(np.hypot(f.x[2], f.x[3])) + 2.0 * math.sqrt(max(float(f.P[2, 2]), 0.0))
-    else:
-        bound = s.default_speed_m_s
-    reach = bound * max(t_s - since, 0.0)
+    reach = _speed_bound(f, s) * max(t_s - since, 0.0)
     return mean, min(max(two_sigma, reach), s.max_radius_m), since
+
+
+def ring_point(tau_s: float, index: int, n: int, heading_rad: float, span_rad: float, radius_m: float,
+               s: SearchSettings) -> tuple[float, float]:
+    """The aim's offset (N, E) from the last-seen point tau_s into a ring sweep: aircraft
+    `index` of `n` sweeps its share of the arc heading ± span back and forth, at the
+    aim speed, on the circle of `radius_m`."""
+    r = max(radius_m, s.spacing_m / 2.0)
+    share = 2.0 * span_rad / max(n, 1)
+    lo = heading_rad - span_rad + share * index
+    swept = s.aim_speed_m_s * max(tau_s, 0.0) / r  # radians travelled
+    u = (swept / share) % 2.0 if share > 0 else 0.0
+    a = lo + share * (u if u <= 1.0 else 2.0 - u)  # there and back
+    return radius_m * math.cos(a), radius_m * math.sin(a)
+
+
+TURN_SPAN_RAD = math.radians(120.0)
+RING_FRACTION = 0.85  # a target that turned once lies between 0.71 and 1 of its reach from where it was seen
 
 
 def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: SearchSettings) -> TargetTrack:
     """Aircraft `index` of `n_aircraft`'s aim at t_s, as a constant-velocity track (the
-    planner's target model), moving along its spiral."""
-    centre, radius, since = search_region(f, t_s, s)
+    planner's target model). A target seen before (or handed over) has driven at most its
+    bound speed since: it is on or inside the circle of that reach round where it was last
+    seen, near its rim if it drove on (turned or not), so the aims go round the ring at
+    RING_FRACTION of the reach, starting where it was heading. A cued target never seen is
+    anywhere in the disc: the aims spiral out over it."""
     phase = 2.0 * math.pi * index / max(n_aircraft, 1)
-    tau = t_s - since
-    a = np.asarray(spiral_point(tau, phase, s, radius))
-    b = np.asarray(spiral_point(tau + 1.0, phase, s, radius))
+    if f.last_fix_s is not None and f.x is not None:
+        _, reach, since = search_region(f, t_s, s)
+        base = f.x[:2]
+        heading = math.atan2(float(f.x[3]), float(f.x[2]))
+        # a target going somewhere turned at most TURN_SPAN_RAD off its heading; a standing one, anywhere
+        span = TURN_SPAN_RAD if float(np.hypot(f.x[2], f.x[3])) > 1.0 else math.pi
+        radius = min(RING_FRACTION * reach, s.max_radius_m)
+        later = min(RING_FRACTION * (reach + _speed_bound(f, s)), s.max_radius_m)
+        a = np.asarray(ring_point(t_s - since, index, n_aircraft, heading, span, radius, s))
+        b = np.asarray(ring_point(t_s + 1.0 - since, index, n_aircraft, heading, span, later, s))
+    else:
+        base, radius, since = search_region(f, t_s, s)
+        a = np.asarray(spiral_point(t_s - since, phase, s, radius))
+        b = np.asarray(spiral_point(t_s - since + 1.0, phase, s, radius))
     vel = b - a if float(np.hypot(*(b - a))) < 3.0 * s.aim_speed_m_s else np.zeros(2)  # not across a restart
-    return TargetTrack((float(centre[0] + a[0]), float(centre[1] + a[1])), (float(vel[0]), float(vel[1])), t_s)
+    return TargetTrack((float(base[0] + a[0]), float(base[1] + a[1])), (float(vel[0]), float(vel[1])), t_s)

@@ -91,17 +91,18 @@ class Table:
             raise self.error(key, f"must be {NAME_RULE}, got {value!r}")
         return value
 
-    def points(self, key: str) -> list[tuple[float, float]] | None:
-        """An array of [north_m, east_m] pairs (None if absent)."""
+    def points(self, key: str, at_least: int = 2, what: str = "[north_m, east_m]") -> list[tuple[float, float]] | None:
+        """An array of at least `at_least` pairs, e.g. [north_m, east_m] (None if absent)."""
         self.used.add(key)
         if key not in self.data:
             return None
         value = self.data[key]
-        ok = isinstance(value, list) and len(value) >= 2 and all(
+        ok = isinstance(value, list) and len(value) >= at_least and all(
             isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                                         and math.isfinite(x) for x in p) for p in value)
         if not ok:
-            raise self.error(key, f"must be an array of at least two [north_m, east_m] pairs, got {value!r}")
+            raise self.error(key, f"must be an array of at least {'two' if at_least == 2 else at_least} {what} pairs, "
+                                  f"got {value!r}")
         return [(float(p[0]), float(p[1])) for p in value]
 
     def table(self, key: str) -> Table:

@@ -77,7 +77,8 @@ class Cameras:
         s = self.scenario.detection
         if world.t_s + 1e-9 >= self.next_s:
             self.next_s = world.t_s + 1.0 / s.frame_hz
-            for vid, veh in world.vehicles.items():
+            blind = any(a <= world.t_s < b for a, b in s.blind)
+            for vid, veh in ({} if blind else world.vehicles).items():
                 self._frame(world, vid, veh)
         self._score(world.t_s)
 
