@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from cloverleaf.agents.faults import PlanFaultSettings
 from cloverleaf.agents.link import LinkContext
 from cloverleaf.kernel.config import Fence, PlannerConfig
+from cloverleaf.kernel.search import SearchSettings, TargetStart
 from cloverleaf.kernel.target_filter import FilterSettings
 from cloverleaf.protocol.door import Bounds
 from cloverleaf.protocol.mavlink.modes import ROLL_LEAD_S, SPEED_LEAD_S
@@ -30,6 +31,10 @@ class AgentConfig:
     event_log: str | None = None
     targets: tuple[str, ...] = ("tgt1",)  # the mission's target ids; fixes for others are ignored
     estimation: FilterSettings = field(default_factory=FilterSettings)
+    # camera detections only: what is known of each target at the start, and how to search
+    # for it (None: fixes of where the target is, planned on as they are)
+    target_starts: tuple[TargetStart, ...] = ()
+    search: SearchSettings | None = None
     # lockstep: a state stamped this near the tick is carried to it (telemetry is stamped when
     # sent, a few ms after the step); under half a step, so the previous step never counts
     state_tolerance_s: float = 0.05

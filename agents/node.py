@@ -74,7 +74,7 @@ class AgentNode:
         self.stop_event = threading.Event()
         self.seq = 0
         self.state: VehicleState | None = None
-        self.targets = TargetBook(cfg.vehicle_id, cfg.targets, cfg.estimation, self.log)
+        self.targets = TargetBook(cfg.vehicle_id, cfg.targets, cfg.estimation, self.log, cfg.target_starts, cfg.search)
         self.pilot = PilotWatch(cfg.vehicle_id, self.log)  # has the pilot taken the vehicle?
         self.clocks = ClockWatch(cfg.vehicle_id, self.log)  # do our peers' clocks agree with ours?
         self.envelope = EnvelopeWatch(cfg.vehicle_id, cfg.planner.limits, self.log)  # the autopilot's limits?
@@ -123,7 +123,8 @@ class AgentNode:
                     self.clocks.check(msg.sender, "mission", max(msg.t_s - self.state.t_s, 0.0))
             return True  # our own plan coming back, or a stranger's: ignored, not an error
         if isinstance(msg, TargetMsg):
-            return self.targets.add(msg.target, msg.to_fix())
+            now = self.state.t_s if self.cfg.search and self.state else None  # camera: none from the future
+            return self.targets.add(msg.target, msg.to_fix(), now, self.cfg.replan_s + 1.0)
         if isinstance(msg, StatusMsg):
             now = self.state.t_s if self.state is not None else 0.0
             if self.peers.set_released(msg.sender, msg.state == "released", now):
@@ -207,6 +208,8 @@ class AgentNode:
         tracks = self.targets.tracks(t0_s)
         self._estimates = self.targets.estimates(t0_s)  # published with the plan, for viewers
         pull = self._pull(t0_s, tracks, cycle)
+        if self.cfg.search is not None:  # camera detections: this aircraft's search aims while searching
+            tracks = self.targets.plan_tracks(t0_s, self.cfg.team.index(self.cfg.vehicle_id), len(self.cfg.team))
         try:
             plan = self.agent.replan(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), peers, pull)
         except (ValueError, RuntimeError) as exc:  # inputs the planner cannot use: never fatal
@@ -220,8 +223,7 @@ class AgentNode:
                 self.peers.distrust_last_used(t0_s)
         fallback = self.agent.last_result is not None and plan is not self.agent.last_result.plan
         self.own_plans[(cycle, round_)] = plan
-        # the autopilot's loiter point: over the (first) target
-        hold = tracks[0].pos_ne_m if tracks else None
+        hold = tracks[0].pos_ne_m if tracks else None  # the autopilot's loiter point: over the (first) target
         (self.link.loiter if self.agent.loitering else self.link.fly)(plan, hold)
         res = self.agent.last_result
         self.log.write("replan", t_s=t0_s, cycle=cycle, round=round_, success=bool(res and res.success),

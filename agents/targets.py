@@ -31,24 +31,38 @@ class TargetBook:
         self.lost: set[str] = set()
         self.future = 0  # fixes stamped later than now: counted and dropped
         self.searching: set[str] = set()
+        # camera detections wait here until the next plan, then are fused in time order: the
+        # mesh may deliver two aircraft's detections out of order, and the filter drops a late one
+        self.pending: list[tuple[str, Fix]] = []
 
-    def add(self, target: str, fix: Fix, now_s: float | None = None) -> bool:
+    def add(self, target: str, fix: Fix, now_s: float | None = None, ahead_s: float = 1.0) -> bool:
         """Apply a fix; False for a target this mission does not have. A fix stamped more
-        than a second after `now_s` (when given) is from no clock of this mission: dropped."""
+        than `ahead_s` after `now_s` (when given: the last state's time, which in lockstep is
+        the last cycle's) is from no clock of this mission: counted and dropped."""
         f = self.filters.get(target)
         if f is None:
             return False
-        if now_s is not None and fix.t_s > now_s + 1.0:
+        if now_s is not None and fix.t_s > now_s + ahead_s:
             self.future += 1
+            return True
+        if self.search is not None:
+            self.pending.append((target, fix))
             return True
         f.update(fix)
         return True
+
+    def settle(self) -> None:
+        """Fuse the detections waiting, oldest first (ties in a fixed order)."""
+        batch, self.pending = sorted(self.pending, key=lambda p: (p[1].t_s, p[1].pos_ne_m, p[0])), []
+        for target, fix in batch:
+            self.filters[target].update(fix)
 
     def plan_tracks(self, t_s: float, index: int, n_aircraft: int) -> list[TargetTrack]:
         """What aircraft `index` of `n_aircraft` plans on at t_s: each target's estimate, or,
         while it is to be searched for, this aircraft's search aim (`kernel.search`)."""
         if self.search is None:
             return self.tracks(t_s)
+        self.settle()
         out = []
         for tid in self.ids:
             f = self.filters[tid]
@@ -84,10 +98,12 @@ class TargetBook:
 
     def tracks(self, t_s: float) -> list[TargetTrack]:
         """Every target's estimate for planning at t_s, in the mission's order."""
+        self.settle()
         return [self.filters[t].track(t_s) for t in self.ids if self.filters[t].ready()]
 
     def estimates(self, t_s: float) -> tuple[tuple[str, tuple[float, float, float, float]], ...]:
         """Every ready target's estimate at t_s by id: (N, E, vN, vE)."""
+        self.settle()
         out = []
         for t in self.ids:
             if self.filters[t].ready():

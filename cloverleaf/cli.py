@@ -130,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--target-file", metavar="TRACK",
                         help="target fixes from a track file (CSV or GeoJSON), replayed by a `cloverleaf target "
                              "--file` process; the simulator publishes none")
+    launch.add_argument("--target-fixes", choices=("mesh", "camera"), default="mesh",
+                        help="mesh: the simulator publishes fixes of the true target; camera: only each aircraft's "
+                             "simulated detector finds it ([detection] in the scenario), and the agents search")
     launch.add_argument("--quiet", action="store_true")
     launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     launch.add_argument("--insist", action="store_true", help=INSIST_HELP)

@@ -152,6 +152,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                        faults=faults, plan_faults=overrides(PlanFaultSettings, args, prefix="faults__"),
                        log_dir=args.log_dir, keep_workdir=args.keep_workdir, tls_dir=args.tls, field=args.field,
                        target_file=args.target_file, reboots=tuple(args.reboot), signing=args.signing,
+                       target_fixes=args.target_fixes,
                        view=overrides(ViewSettings, args, prefix="view__"))
     try:
         record, failures = launch(cfg)

@@ -66,6 +66,7 @@ class LaunchConfig:
     tls_dir: str | None = None
     view: ViewSettings = field(default_factory=ViewSettings)  # a `cloverleaf view` process (Foxglove, MCAP)
     target_file: str | None = None  # fixes from `cloverleaf target --file` instead of the simulator
+    target_fixes: str = "mesh"  # "camera": only each aircraft's simulated detector finds the target
     field: bool = False  # field rehearsal: ArduPlane-like telemetry, a MAVLink rover as the target source, UTC
     reboots: tuple[tuple[str, float, float], ...] = ()  # simulated autopilot reboots (vehicle, at s, GPS gone s)
     signing: bool = False  # MAVLink 2 signing: a fresh key in the work directory for the sim and every bridge
@@ -154,6 +155,9 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
                       boot_s=tuple(60.0 + 40 * (len(ids) - 1 - i) for i in range(len(ids))))
     elif cfg.target_file:
         sim = replace(sim, fixes=FixSettings(target_fixes="none"))
+    elif cfg.target_fixes == "camera":
+        sim = replace(sim, fixes=FixSettings(target_fixes="camera"))
+    agent_fixes = "camera" if cfg.target_fixes == "camera" and not (cfg.field or cfg.target_file) else "mesh"
     # the simulator listens before anyone else starts: a child that cannot reach it within
     # CHILD_CONNECT_TIMEOUT_S has a broken mesh, and exits (status 5) rather than wait forever
     mesh = MeshSettings(mission=mission, connect=(endpoint,), tls=cfg.tls_dir,
@@ -164,7 +168,8 @@ def plan_mission(cfg: LaunchConfig, scenario: Any, mission: str, record_path: st
                                  "tlog": str(logs / f"{vid}.tlog"), "signing_key": key_file} if udp_ports else {})
         agents.append(_child(vid, "agent", AgentSettings(
             vehicle_id=vid, scenario=cfg.scenario, clock=cfg.clock, scheme=scheme, mission_start=start_text,
-            event_log=str(logs / f"{vid}.jsonl"), faults=cfg.plan_faults, mesh=mesh, **link), workdir))
+            event_log=str(logs / f"{vid}.jsonl"), faults=cfg.plan_faults, mesh=mesh, target_fixes=agent_fixes,
+            **link), workdir))
     target = None
     if cfg.field or cfg.target_file:  # the target source: the rover over MAVLink, or a track file
         source: dict[str, Any] = ({"mavlink": f"udpout:127.0.0.1:{rover_port}", "sysid": 10,

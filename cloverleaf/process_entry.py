@@ -161,6 +161,7 @@ def run_agent(s: AgentSettings) -> int:
     from cloverleaf.agents.config import MISSION_START_NEEDED, AgentConfig
     from cloverleaf.agents.link import LinkContext
     from cloverleaf.coordinator.assignment import team_assigner
+    from cloverleaf.kernel.search import SearchSettings, camera_filter, target_starts
     from cloverleaf.processes import serve_agent
     from cloverleaf.protocol.door import Bounds
     from cloverleaf.protocol.keys import Keys
@@ -189,11 +190,15 @@ def run_agent(s: AgentSettings) -> int:
                                        engage=s.engage, time_source=s.time_source, tlog=s.tlog,
                                        signing_key=key_file)
 
+    camera = s.target_fixes == "camera"
     cfg = AgentConfig(vehicle_id=s.vehicle_id, mission=mesh.mission, team=team,
                       planner=scenario.planner_config(s.vehicle_id), replan_s=ps.replan_s, scheme=ps.scheme,
                       consensus_rounds=ps.consensus_rounds, clock=s.clock, peer_wait_s=s.peer_wait_s,
                       stale_after_s=s.stale_after_s, faults=s.faults, event_log=s.event_log,
-                      targets=tuple(t.id for t in scenario.targets), estimation=scenario.filter,
+                      targets=tuple(t.id for t in scenario.targets),
+                      estimation=camera_filter(scenario.filter) if camera else scenario.filter,
+                      target_starts=target_starts(scenario) if camera else (),
+                      search=SearchSettings() if camera else None,
                       bounds=Bounds.for_scenario(scenario),
                       sim_gone_timeout_s=s.sim_gone_s)
     return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))

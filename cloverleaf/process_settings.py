@@ -115,9 +115,10 @@ class ViewSettings:
 class FixSettings:
     """The simulator as a target source."""
 
-    target_fixes: str = setting("mesh", choices=("mesh", "rover", "none"),
+    target_fixes: str = setting("mesh", choices=("mesh", "rover", "none", "camera"),
                                 help="mesh: target/<id> fixes from the truth; rover: each target rides a simulated "
-                                     "MAVLink rover (read it with `cloverleaf target --mavlink`); none: nobody is told")
+                                     "MAVLink rover (read it with `cloverleaf target --mavlink`); none: nobody is "
+                                     "told; camera: each aircraft's simulated detector ([detection] in the scenario)")
     fix_noise_m: float = setting(0.0, flag="--fix-noise", metavar="M", help="position error (1 sigma) of fixes")
     fix_rate_hz: float = setting(0.0, flag="--fix-rate", metavar="HZ",
                                  help="fixes per second (0: with every state publication; rover: 1)")
@@ -186,6 +187,9 @@ class AgentSettings:
                                  help="lockstep: longest wall wait for a peer's plan in one round")
     stale_after_s: float = setting(10.0, flag="--stale-after", metavar="S",
                                    help="ignore a peer plan that started more than S mission seconds ago")
+    target_fixes: str = setting("mesh", choices=("mesh", "camera"),
+                                help="mesh: fixes of where the target is; camera: only camera detections: start from "
+                                     "the cue (or a handover), gate them, search when the estimate is too wide")
     sim_gone_s: float = setting(30.0, flag="--sim-gone", metavar="S",
                                 help="the simulator seen and then gone (its alive/sim token lost): loiter, and "
                                      "exit with status 4 if it is not back within S seconds")

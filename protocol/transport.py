@@ -16,6 +16,10 @@ LivelinessCallback = Callable[[str, bool], None]  # (key, alive)
 class Transport(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
 
+    def declare_publisher(self, key: str) -> None:
+        """Get ready to publish on `key` well before the first sample (a sample put at once on
+        a just-declared publisher may go before the subscribers' routes are known)."""
+
     def subscribe(self, key_expr: str, callback: Callback) -> None: ...
 
     def declare_token(self, key: str) -> None: ...
@@ -82,6 +86,9 @@ class MemoryTransport:
     def publish(self, key: str, payload: bytes) -> None:
         if not self.closed:
             self.bus.deliver(key, payload)
+
+    def declare_publisher(self, key: str) -> None:
+        pass  # the bus delivers at once
 
     def subscribe(self, key_expr: str, callback: Callback) -> None:
         self.bus.add(key_expr, lambda k, p: None if self.closed else callback(k, p))

@@ -197,7 +197,7 @@ class ZenohTransport:
     def zid(self) -> str:
         return str(self._session.info.zid())
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def declare_publisher(self, key: str) -> Any:
         pub = self._pubs.get(key)
         if pub is None:
             # Block rather than drop under congestion: a lost plan costs coverage.
@@ -205,7 +205,10 @@ class ZenohTransport:
                 key, congestion_control=zenoh.CongestionControl.BLOCK, express=True
             )
             self._pubs[key] = pub
-        pub.put(payload)
+        return pub
+
+    def publish(self, key: str, payload: bytes) -> None:
+        self.declare_publisher(key).put(payload)
 
     def subscribe(self, key_expr: str, callback: Callback) -> None:
         def handler(sample: zenoh.Sample) -> None:

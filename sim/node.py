@@ -80,7 +80,7 @@ class SimNode:
         self.clock = make_clock(cfg.clock, cfg.speed)
         self.fleet = make_fleet(cfg.link, scenario, cfg.fleet)
         self.fixes = TargetFixes(scenario, cfg.fixes)
-        self.mission = Mission(scenario, self.fleet, self.fixes)
+        self.mission = Mission(scenario, self.fleet, self.fixes, self.fixes.cameras)
         self.world = self.mission.world
         self.stop_event = threading.Event()
         self.counters = SimCounters()

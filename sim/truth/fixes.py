@@ -9,6 +9,8 @@
   (`sim.ardupilot.rover`) for `cloverleaf target --mavlink` to read.
 - "none": the simulator tells nobody where the target is (a track file, a detector or
   a real tracker does).
+- "camera": only each aircraft's simulated detector does (`sim.truth.cameras`): its
+  detections, at each state publication, as fixes from that aircraft.
 """
 
 from __future__ import annotations
@@ -24,9 +26,10 @@ from cloverleaf.protocol.keys import Keys
 from cloverleaf.protocol.messages import TargetMsg
 from cloverleaf.protocol.transport import Transport
 from cloverleaf.sim.ardupilot.rover import MavlinkRover, RoverOptions, wall_beat
+from cloverleaf.sim.truth.cameras import Cameras
 from cloverleaf.sim.truth.world import World
 
-SOURCES = ("mesh", "rover", "none")
+SOURCES = ("mesh", "rover", "none", "camera")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,6 +60,8 @@ class TargetFixes:
                 ro = replace(options.rover, sysid=options.rover.sysid + i, port=port, seed=options.rover.seed + i)
                 self.rovers.append(MavlinkRover(ro, home))
         self._beats = [0.0] * len(self.rovers)
+        self.cameras = Cameras(scenario) if options.source == "camera" else None
+        self._declared = False
 
     def waiting_for(self) -> list[str]:
         """Rovers nobody listens to yet (the simulator waits for them, as for its agents)."""
@@ -69,6 +74,8 @@ class TargetFixes:
 
     def publish(self, world: World, transport: Transport, keys: Keys, seq: int) -> int:
         """Fixes of the current truth on the mesh, if due; returns the next sequence number."""
+        if self.cameras is not None:
+            return self._publish_detections(transport, keys, seq)
         if self.o.source != "mesh" or world.t_s + 1e-9 < self.next_s:
             return seq
         if self.o.rate_hz > 0:
@@ -86,6 +93,22 @@ class TargetFixes:
             msg = TargetMsg(sender="sim", seq=seq, t_s=track.t_s, target=spec.id, pos_ne_m=pos, vel_ne_m_s=vel,
                             sigma_m=self.o.noise_m, vel_sigma_m_s=vel_sigma)
             transport.publish(keys.target(spec.id), encode(msg))
+            self.published += 1
+        return seq
+
+    def _publish_detections(self, transport: Transport, keys: Keys, seq: int) -> int:
+        """Every aircraft's detections since the last publication, each a fix from that aircraft."""
+        assert self.cameras is not None
+        if not self._declared:  # long before the first detection: its route is known when it comes
+            for spec in self.scenario.targets:
+                transport.declare_publisher(keys.target(spec.id))
+            self._declared = True
+        for d in self.cameras.take():
+            seq += 1
+            f = d.fix
+            msg = TargetMsg(sender=d.vehicle, seq=seq, t_s=f.t_s, target=d.target, pos_ne_m=f.pos_ne_m,
+                            vel_ne_m_s=f.vel_ne_m_s, sigma_m=f.sigma_m, vel_sigma_m_s=f.vel_sigma_m_s)
+            transport.publish(keys.target(d.target), encode(msg))
             self.published += 1
         return seq
 
