@@ -110,11 +110,14 @@ def test_bad_detections_are_counted_and_dropped_never_fused():
     book.add("tgt1", _det(1.0, float("nan"), 0.0), now_s=1.0)  # not a number
     book.add("tgt1", _det(1.0, 5000.0, 0.0), now_s=1.0)  # far outside the cue's reachable region
     book.add("tgt1", _det(50.0, 10.0, 0.0), now_s=1.0)  # stamped in the future
+    book.settle()
     assert np.array_equal(f.x, x0) and f.fixes == 0
-    for k in range(10):
+    for k in reversed(range(10)):  # out of order on the mesh: fused in time order at the next plan
         book.add("tgt1", _det(2.0 + 0.2 * k, 30.0, 40.0), now_s=4.0)
+    book.settle()
     book.add("tgt1", _det(3.0, 30.0, 40.0), now_s=4.0)  # older than the estimate: late
     book.add("tgt1", _det(4.2, 130.0, 40.0), now_s=4.2)  # a false alarm 100 m off a fresh track: gated
+    book.settle()
     assert np.allclose(f.x[:2], (30.0, 40.0), atol=2.0)
     assert book.dropped() == {"late": 1, "invalid": 1, "gated": 2, "future": 1}
     assert f.fixes == 10
