@@ -10,6 +10,7 @@ at its top speed within the first third of the mission):
   C  2 or 3 targets (stationary or up to 12 m/s), two UAVs per target
   D  2 UAVs, one target moving at 0-20 m/s in any direction
   E  as many UAVs as targets (2 or 3 of each): every aircraft must take its own
+  F, G  camera detections only (benchmarks/camera_families.py; not in the default list)
 Aircraft fly 100 ft apart from 300 ft, start at 20 m/s. Planner settings are the ones the
 README tells a user to pick: 4 objective samples per segment for any team, and in wind
 the 30 s horizon of the paper's wind case (chosen on tuning seeds 1000-1009: D's median
@@ -37,6 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.camera_families import CAMERA_FAMILIES, camera_figures, run_camera
 from cloverleaf.closed_loop import run_closed_loop
 from cloverleaf.coordinator.assignment import intercept_time_s
 from cloverleaf.kernel.models import Limits
@@ -116,6 +118,8 @@ def make_scenario(family: str, seed: int, duration_s: float) -> dict[str, Any]:
 
 def run_one(job: tuple[str, int, float, dict[str, Any]]) -> dict[str, Any]:
     family, seed, duration_s, overrides = job
+    if family in CAMERA_FAMILIES:
+        return run_camera(family, seed, duration_s)
     data = make_scenario(family, seed, duration_s)
     for key, value in overrides.items():  # --planner KEY=VALUE (weights as weights.NAME)
         if key.startswith("weights."):
@@ -165,7 +169,8 @@ def main() -> int:
                   f"uav {r['n_uav']} tgt {r['n_targets']} coverage {' '.join(f'{c:.3f}' for c in r['coverage'])} "
                   f"overlap {' '.join(f'{o:.3f}' for o in r['overlap'])} failed {r['failed_solves']}", flush=True)
     rows.sort(key=lambda r: (r["family"], r["seed"]))
-    figures = {f: family_figures([r for r in rows if r["family"] == f]) for f in fams}
+    figures = {f: (camera_figures if f in CAMERA_FAMILIES else family_figures)([r for r in rows if r["family"] == f])
+               for f in fams}
     elapsed = time.perf_counter() - start
     print(f"\n{'family':<8}{'runs':>5}{'cov median':>12}{'cov p10':>9}{'ovl median':>12}{'failed':>8}")
     for f, g in figures.items():

@@ -35,14 +35,15 @@ def run_closed_loop(
     progress: Progress | None = None,
     agent_factory: Callable[..., PlanningAgent] = PlanningAgent,
     target_fixes: str = "truth",
+    search: SearchSettings | None = None,
 ) -> RunRecord:
     """Fly the scenario; `agent_factory(id, planner_config, replan_s)` makes each agent.
     `target_fixes`: "truth" (the agents plan on the truth) or "camera" (only on what the
-    aircraft's simulated detectors find, `sim.truth.cameras`)."""
+    aircraft's simulated detectors find, `sim.truth.cameras`), searching as `search` says."""
     wall0 = time.perf_counter()
     cameras = Cameras(scenario) if target_fixes == "camera" else None
     mission = Mission(scenario, DirectFleet(scenario, FleetOptions()), cameras=cameras)
-    team = InProcessTeam(scenario, mission, agent_factory, cameras)
+    team = InProcessTeam(scenario, mission, agent_factory, cameras, search)
     mission.start()
     Lockstep().fly(mission, team, progress)
     return mission.finish(team.stats(), time.perf_counter() - wall0)
@@ -53,7 +54,7 @@ class InProcessTeam:
     each cycle the team plans, in the scheme's order, from the truth at the cycle's start."""
 
     def __init__(self, scenario: Scenario, mission: Mission, agent_factory: Callable[..., PlanningAgent],
-                 cameras: Cameras | None = None) -> None:
+                 cameras: Cameras | None = None, search: SearchSettings | None = None) -> None:
         ps = scenario.planner
         self.mission = mission
         self.order = [v.id for v in scenario.vehicles]
@@ -69,7 +70,7 @@ class InProcessTeam:
         # is every agent's (over the mesh each agent keeps its own, fed the same detections)
         self.cameras = cameras
         self.book = TargetBook("team", [t.id for t in scenario.targets], camera_filter(scenario.filter),
-                               EventLog(None, "team"), target_starts(scenario), SearchSettings()) \
+                               EventLog(None, "team"), target_starts(scenario), search or SearchSettings()) \
             if cameras is not None else None
 
     def _tracks(self, t0: float) -> tuple[list[TargetTrack], dict[str, list[TargetTrack]]]:

@@ -29,10 +29,15 @@ HANDOVER_SIGMA_M, HANDOVER_VEL_SIGMA_M_S = 5.0, 0.5  # a target without a cue: t
 @dataclass(frozen=True, kw_only=True)
 class SearchSettings:
     track_sigma_m: float = 40.0  # an estimate wider than this (1 sigma) is searched for
-    spacing_m: float = 60.0  # the spiral's ring spacing: about one footprint across
-    aim_speed_m_s: float = 16.0  # how fast the aim point moves along the spiral
+    spacing_m: float = 70.0  # the spiral's ring spacing: about one footprint across (68 m at 300 ft)
+    aim_speed_m_s: float = 20.0  # how fast the aim point moves along the spiral
     max_radius_m: float = 600.0
     default_speed_m_s: float = 10.0  # the target's speed bound when nobody gave one
+    # "cloverleaf": the sweeps below; "expanding_square": the standard pattern instead, for a
+    # cued target never seen (benchmarks/search.py): legs 1, 1, 2, 2, 3, 3, ... spacings long,
+    # turning right, flown by the aim at `square_speed_m_s`, aircraft i's rotated 360/n i degrees
+    pattern: str = "cloverleaf"
+    square_speed_m_s: float = 20.0
 
 
 DEFAULT_GATE_SIGMA = 5.0  # camera detections are gated (false alarms); fixes from the truth never are
@@ -78,9 +83,12 @@ def start_filter(f: TargetFilter, st: TargetStart) -> None:
                      sigma_m=HANDOVER_SIGMA_M, vel_sigma_m_s=HANDOVER_VEL_SIGMA_M_S))
 
 
-def spiral_point(tau_s: float, phase_rad: float, s: SearchSettings, radius_m: float) -> tuple[float, float]:
-    """The aim's offset (N, E) from the centre tau_s into the sweep; rings restart past radius_m."""
-    k = s.spacing_m / (2.0 * math.pi)  # rho = k theta
+def spiral_point(tau_s: float, phase_rad: float, s: SearchSettings, radius_m: float,
+                 arms: int = 1) -> tuple[float, float]:
+    """The aim's offset (N, E) from the centre tau_s into the sweep; rings restart past radius_m.
+    With `arms` aircraft phased evenly each arm's rings are `arms` spacings apart, so the arms
+    interleave one spacing apart."""
+    k = s.spacing_m * max(arms, 1) / (2.0 * math.pi)  # rho = k theta
     arc = s.aim_speed_m_s * max(tau_s, 0.0)
     full = radius_m ** 2 / (2.0 * k) if radius_m > 0 else 0.0  # arc length to reach radius_m (approx.)
     if full > 0:
@@ -97,6 +105,24 @@ def searching(f: TargetFilter, t_s: float, s: SearchSettings) -> bool:
         return False
     _, P = f.position_cov(t_s)
     return math.sqrt(max(float(np.linalg.eigvalsh(P).max()), 0.0)) > s.track_sigma_m
+
+
+def expanding_square_point(tau_s: float, index: int, n: int, s: SearchSettings) -> tuple[float, float]:
+    """The expanding square's point (N, E offset from the datum) tau_s after its start (IAMSAR
+    Manual Vol. II: first leg along the rotated north, legs growing by one spacing every two)."""
+    dist = s.square_speed_m_s * max(tau_s, 0.0)
+    pos = np.zeros(2)
+    heading = 2.0 * math.pi * index / max(n, 1)
+    k = 0
+    while True:
+        leg = s.spacing_m * (k // 2 + 1)
+        step = min(leg, dist)
+        pos = pos + step * np.array([math.cos(heading), math.sin(heading)])
+        dist -= step
+        if dist <= 0:
+            return float(pos[0]), float(pos[1])
+        heading += math.pi / 2.0  # turn right
+        k += 1
 
 
 def _speed_bound(f: TargetFilter, s: SearchSettings) -> float:
@@ -159,9 +185,13 @@ def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: Sear
         later = min(RING_FRACTION * (reach + _speed_bound(f, s)), s.max_radius_m)
         a = np.asarray(ring_point(t_s - since, index, n_aircraft, heading, span, radius, s))
         b = np.asarray(ring_point(t_s + 1.0 - since, index, n_aircraft, heading, span, later, s))
+    elif s.pattern == "expanding_square" and f.cue is not None:
+        base, since = np.asarray(f.cue[:2]), f.cue[4]
+        a = np.asarray(expanding_square_point(t_s - since, index, n_aircraft, s))
+        b = np.asarray(expanding_square_point(t_s - since + 1.0, index, n_aircraft, s))
     else:
         base, radius, since = search_region(f, t_s, s)
-        a = np.asarray(spiral_point(t_s - since, phase, s, radius))
-        b = np.asarray(spiral_point(t_s - since + 1.0, phase, s, radius))
+        a = np.asarray(spiral_point(t_s - since, phase, s, radius, n_aircraft))
+        b = np.asarray(spiral_point(t_s - since + 1.0, phase, s, radius, n_aircraft))
     vel = b - a if float(np.hypot(*(b - a))) < 3.0 * s.aim_speed_m_s else np.zeros(2)  # not across a restart
     return TargetTrack((float(base[0] + a[0]), float(base[1] + a[1])), (float(vel[0]), float(vel[1])), t_s)
