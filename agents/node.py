@@ -209,7 +209,7 @@ class AgentNode:
         self._estimates = self.targets.estimates(t0_s)  # published with the plan, for viewers
         pull = self._pull(t0_s, tracks, cycle)
         if self.cfg.search is not None:  # camera detections: this aircraft's search aims while searching
-            tracks = self.targets.plan_tracks(t0_s, self.cfg.team.index(self.cfg.vehicle_id), len(self.cfg.team))
+            tracks = self.targets.plan_tracks(t0_s, self.cfg.position, len(self.cfg.team), (state.x[0], state.x[1]))
         try:
             plan = self.agent.replan(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), peers, pull)
         except (ValueError, RuntimeError) as exc:  # inputs the planner cannot use: never fatal

@@ -7,6 +7,7 @@ so the team circles the last estimate (the documented behaviour) until fixes ret
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 
 from cloverleaf.kernel.eventlog import EventLog
@@ -34,6 +35,7 @@ class TargetBook:
         # camera detections wait here until the next plan, then are fused in time order: the
         # mesh may deliver two aircraft's detections out of order, and the filter drops a late one
         self.pending: list[tuple[str, Fix]] = []
+        self.arrived: dict[tuple[str, int], float] = {}  # (target, aircraft): when it reached the cue
 
     def add(self, target: str, fix: Fix, now_s: float | None = None, ahead_s: float = 1.0) -> bool:
         """Apply a fix; False for a target this mission does not have. A fix stamped more
@@ -57,9 +59,11 @@ class TargetBook:
         for target, fix in batch:
             self.filters[target].update(fix)
 
-    def plan_tracks(self, t_s: float, index: int, n_aircraft: int) -> list[TargetTrack]:
-        """What aircraft `index` of `n_aircraft` plans on at t_s: each target's estimate, or,
-        while it is to be searched for, this aircraft's search aim (`kernel.search`)."""
+    def plan_tracks(self, t_s: float, index: int, n_aircraft: int,
+                    own_ne: tuple[float, float] | None = None) -> list[TargetTrack]:
+        """What aircraft `index` of `n_aircraft` (at `own_ne`) plans on at t_s: each target's
+        estimate, or, while it is to be searched for, this aircraft's search aim
+        (`kernel.search`); a cue's sweep starts when the aircraft reaches the cue."""
         if self.search is None:
             return self.tracks(t_s)
         self.settle()
@@ -73,7 +77,8 @@ class TargetBook:
                 (self.searching.add if hunt else self.searching.discard)(tid)
                 log.info("%s t=%.1f s: target %s: %s", self.vehicle_id, t_s, tid, "searching" if hunt else "tracking")
                 self.log.write("target_search" if hunt else "target_track", target=tid, t_s=t_s)
-            out.append(search_aim(f, t_s, index, n_aircraft, self.search) if hunt else f.track(t_s, False))
+            out.append(search_aim(f, t_s, index, n_aircraft, self.search, self._arrival(tid, index, t_s, own_ne))
+                       if hunt else f.track(t_s, False))
         return out
 
     def ready(self) -> bool:
@@ -95,6 +100,16 @@ class TargetBook:
                 self.lost.discard(tid)
                 log.info("%s t=%.1f s: target %s found again", self.vehicle_id, t_s, tid)
                 self.log.write("target_found", target=tid, t_s=t_s)
+
+    def _arrival(self, tid: str, index: int, t_s: float, own_ne: tuple[float, float] | None) -> float | None:
+        """When this aircraft reached the cue of a target never seen (now, if it has not yet)."""
+        cue = self.filters[tid].cue
+        if own_ne is None or cue is None or self.filters[tid].last_fix_s is not None:
+            return None
+        key = (tid, index)
+        if key not in self.arrived and math.dist(own_ne, cue[:2]) <= cue[2]:
+            self.arrived[key] = t_s
+        return self.arrived.get(key, t_s)
 
     def tracks(self, t_s: float) -> list[TargetTrack]:
         """Every target's estimate for planning at t_s, in the mission's order."""

@@ -82,7 +82,9 @@ class InProcessTeam:
             self.book.add(d.target, d.fix, t0)
         self.book.check(t0)
         n = len(self.order)
-        return self.book.tracks(t0), {aid: self.book.plan_tracks(t0, i, n) for i, aid in enumerate(self.order)}
+        world = self.mission.world
+        return self.book.tracks(t0), {aid: self.book.plan_tracks(t0, i, n, tuple(world.state(aid)[:2]))
+                                      for i, aid in enumerate(self.order)}
 
     def stopped(self) -> bool:
         return False

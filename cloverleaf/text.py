@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from cloverleaf.sim.reporting.estimation import estimation_text
+
 
 def simulated(summary: dict[str, Any]) -> str:
     """"100 s simulated", or where an interrupted record stops: "interrupted at 19.2 s of 100 s (why)"."""
@@ -54,6 +56,7 @@ def format_summary(summary: dict[str, Any]) -> str:
         if len(w.get("targets", {})) > 1:
             lines += [f"    {tid}: coverage {tw['coverage']:.3f} overlap {tw['overlap']:.3f}"
                       for tid, tw in w["targets"].items()]
+    lines += estimation_text(summary)
     lines += refused_lines(summary.get("refused"))
     lines += [f"  {vid} autopilot commands: sent {c.get('sent', 0)}, acked {c.get('acked', 0)}, refused "
               f"{c.get('refused', 0)}, unanswered {c.get('unanswered', 0)}"

@@ -30,7 +30,8 @@ HANDOVER_SIGMA_M, HANDOVER_VEL_SIGMA_M_S = 5.0, 0.5  # a target without a cue: t
 class SearchSettings:
     track_sigma_m: float = 40.0  # an estimate wider than this (1 sigma) is searched for
     spacing_m: float = 70.0  # the spiral's ring spacing: about one footprint across (68 m at 300 ft)
-    aim_speed_m_s: float = 20.0  # how fast the aim point moves along the spiral
+    aim_speed_m_s: float = 20.0  # the spiral's
+    ring_speed_m_s: float = 16.0  # the ring's (an aim the aircraft keeps up with round the arc)
     max_radius_m: float = 600.0
     default_speed_m_s: float = 10.0  # the target's speed bound when nobody gave one
     # "cloverleaf": the sweeps below; "expanding_square": the standard pattern instead, for a
@@ -157,7 +158,7 @@ def ring_point(tau_s: float, index: int, n: int, heading_rad: float, span_rad: f
     r = max(radius_m, s.spacing_m / 2.0)
     share = 2.0 * span_rad / max(n, 1)
     lo = heading_rad - span_rad + share * index
-    swept = s.aim_speed_m_s * max(tau_s, 0.0) / r  # radians travelled
+    swept = s.ring_speed_m_s * max(tau_s, 0.0) / r  # radians travelled
     u = (swept / share) % 2.0 if share > 0 else 0.0
     a = lo + share * (u if u <= 1.0 else 2.0 - u)  # there and back
     return radius_m * math.cos(a), radius_m * math.sin(a)
@@ -167,13 +168,15 @@ TURN_SPAN_RAD = math.radians(120.0)
 RING_FRACTION = 0.85  # a target that turned once lies between 0.71 and 1 of its reach from where it was seen
 
 
-def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: SearchSettings) -> TargetTrack:
+def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: SearchSettings,
+               sweep_from_s: float | None = None) -> TargetTrack:
     """Aircraft `index` of `n_aircraft`'s aim at t_s, as a constant-velocity track (the
     planner's target model). A target seen before (or handed over) has driven at most its
     bound speed since: it is on or inside the circle of that reach round where it was last
     seen, near its rim if it drove on (turned or not), so the aims go round the ring at
     RING_FRACTION of the reach, starting where it was heading. A cued target never seen is
-    anywhere in the disc: the aims spiral out over it."""
+    anywhere in the disc: the aims spiral out over it, from `sweep_from_s` (when this
+    aircraft reached the cue: before, its aim is the centre)."""
     phase = 2.0 * math.pi * index / max(n_aircraft, 1)
     if f.last_fix_s is not None and f.x is not None:
         _, reach, since = search_region(f, t_s, s)
@@ -191,6 +194,7 @@ def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: Sear
         b = np.asarray(expanding_square_point(t_s - since + 1.0, index, n_aircraft, s))
     else:
         base, radius, since = search_region(f, t_s, s)
+        since = since if sweep_from_s is None else sweep_from_s
         a = np.asarray(spiral_point(t_s - since, phase, s, radius, n_aircraft))
         b = np.asarray(spiral_point(t_s - since + 1.0, phase, s, radius, n_aircraft))
     vel = b - a if float(np.hypot(*(b - a))) < 3.0 * s.aim_speed_m_s else np.zeros(2)  # not across a restart

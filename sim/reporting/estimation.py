@@ -62,3 +62,46 @@ def estimation_figures(t_s: np.ndarray, target_ne: np.ndarray, ids: list[str], e
                        end_s: float) -> dict[str, dict[str, Any]]:
     per = estimation.get("targets", {})
     return {tid: target_estimation(t_s, target_ne[j], per.get(tid, {}), end_s) for j, tid in enumerate(ids)}
+
+
+def _f(v: Any, fmt: str) -> str:
+    return "—" if v is None else format(v, fmt)
+
+
+def estimation_rows(summary: dict[str, Any]) -> list[tuple[str, str, str, str, str, str]]:
+    """Per target with camera figures: (id, first detection s, re-acquisitions n/median/max,
+    estimate error median/p95 m, consistency, detections)."""
+    rows = []
+    for tid, t in summary.get("targets", {}).items():
+        if "consistency" not in t:
+            continue
+        r, e = t["reacquire_s"], t["estimate_err_m"]
+        lost = f"{r['n']}" + (f" (+{r['unrecovered']} open)" if r["unrecovered"] else "")
+        rows.append((tid, _f(t["first_detection_s"], ".1f"),
+                     f"{lost} / {_f(r['median'], '.1f')} / {_f(r['max'], '.1f')}",
+                     f"{_f(e['median'], '.1f')} / {_f(e['p95'], '.1f')}", _f(t["consistency"], ".3f"),
+                     str(t["detections"])))
+    return rows
+
+
+def estimation_text(summary: dict[str, Any]) -> list[str]:
+    """The printed summary's lines of what the team knew (camera detections only)."""
+    rows = estimation_rows(summary)
+    if not rows:
+        return []
+    d = summary.get("detections") or {}
+    out = [f"  camera detections: made {d.get('made')}, false alarms {d.get('false_alarms')}, lost {d.get('lost')}, "
+           f"gated {sum((d.get('gated') or {}).values())}",
+           f"  {'target':<10}{'first det s':>12}{'losses n/med/max s':>22}{'err med/p95 m':>15}{'consist.':>10}"]
+    out += [f"  {tid:<10}{first:>12}{re:>22}{err:>15}{cons:>10}" for tid, first, re, err, cons, _n in rows]
+    return out
+
+
+def estimation_markdown(summary: dict[str, Any]) -> list[str]:
+    rows = estimation_rows(summary)
+    if not rows:
+        return []
+    out = ["", "## What the team knew (camera detections only)", "",
+           "| target | first detection s | losses n / median / max s | estimate error median / p95 m | "
+           "consistency (truth in 2σ) | detections fused |", "|---|---|---|---|---|---|"]
+    return out + [f"| {' | '.join(r)} |" for r in rows]

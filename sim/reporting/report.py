@@ -26,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from cloverleaf.sim.reporting.estimation import estimation_markdown
 from cloverleaf.sim.reporting.geo_export import run_geojson, write_kml
 from cloverleaf.sim.reporting.html import write_html
 from cloverleaf.sim.reporting.metrics import ranges_m
@@ -126,6 +127,7 @@ def write_report(rec: RunRecord, out_dir: str | Path, summary: dict[str, Any] | 
         lines.append(f"| {vid} | {_fmt(pv['coverage'])} | {_fmt(pv['first_sight_s'], '.1f')} | "
                      f"{_fmt(pv['max_range_m'], '.0f')} | {pv['replans']} | {pv['failed_solves']} | "
                      f"{_fmt(pv['solve_ms']['median'], '.2f')} |")
+    lines += estimation_markdown(summary)
     if summary.get("refused") is not None:
         lines += ["", "## Messages dropped at the door", "", "| process | dropped | reasons |", "|---|---|---|"]
         lines += [f"| {who} | {sum(r.values())} | {', '.join(f'{why}: {n}' for why, n in r.items()) or '—'} |"
