@@ -102,7 +102,7 @@ def detection_table(t: Table) -> DetectionSettings:
         false_alarm=t.num("false_alarm", d.false_alarm, unit),
         dropout=t.num("dropout", d.dropout, unit),
         seed=t.integer("seed", d.seed, 0, 2 ** 31 - 1),
-        blind=tuple((a, b) for a, b in t.points("blind", 1, "[from_s, to_s]") or []),
+        blind=tuple((a, b) for a, b in t.points("blind", 0, "[from_s, to_s]") or []),
     )
     t.done()
     for a, b in s.blind:
