@@ -107,7 +107,8 @@ class TargetBook:
         if own_ne is None or cue is None or self.filters[tid].last_fix_s is not None:
             return None
         key = (tid, index)
-        if key not in self.arrived and math.dist(own_ne, cue[:2]) <= cue[2]:
+        margin = self.search.arrive_margin_m if self.search is not None else 0.0
+        if key not in self.arrived and math.dist(own_ne, cue[:2]) <= cue[2] + margin:
             self.arrived[key] = t_s
         return self.arrived.get(key, t_s)
 

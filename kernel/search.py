@@ -33,6 +33,7 @@ class SearchSettings:
     aim_speed_m_s: float = 20.0  # the spiral's
     ring_speed_m_s: float = 16.0  # the ring's (an aim the aircraft keeps up with round the arc)
     max_radius_m: float = 600.0
+    arrive_margin_m: float = 0.0  # an aircraft this far outside a cue has reached it: its sweep starts
     default_speed_m_s: float = 10.0  # the target's speed bound when nobody gave one
     # "cloverleaf": the sweeps below; "expanding_square": the standard pattern instead, for a
     # cued target never seen (benchmarks/search.py): legs 1, 1, 2, 2, 3, 3, ... spacings long,
