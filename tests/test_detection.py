@@ -177,3 +177,13 @@ def test_the_scenario_reads_detection_and_cue_and_refuses_nonsense():
             parse_scenario(_scenario(extra=bad))
     with pytest.raises(ScenarioError, match="radius_m"):
         parse_scenario(_scenario(target="cue = { north_m = 0.0, east_m = 0.0 }"))
+
+
+def test_the_expanding_square_grows_its_legs_one_spacing_every_two():
+    from cloverleaf.kernel.search import expanding_square_point
+
+    s = SearchSettings(spacing_m=70.0, square_speed_m_s=10.0)
+    corners = [expanding_square_point(t, 0, 1, s) for t in (7.0, 14.0, 28.0, 42.0)]
+    assert np.allclose(corners, [(70.0, 0.0), (70.0, 70.0), (-70.0, 70.0), (-70.0, -70.0)])
+    turned = expanding_square_point(7.0, 1, 2, s)  # the second aircraft's square, turned 180 deg
+    assert np.allclose(turned, (-70.0, 0.0), atol=1e-9)
