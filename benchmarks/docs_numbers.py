@@ -4,16 +4,16 @@
     python benchmarks/docs_numbers.py --check            # exit 1 if docs/numbers.md is out of date
     python benchmarks/docs_numbers.py --results DIR --out FILE
 
-The page is a pure function of the results directory (no dates, no clocks, no machine
-names), so tests/test_docs.py can regenerate it and compare: a figure in the docs cannot
-drift from its JSON. A results file that is missing is left out; one this script does not
-know is listed at the end, unrendered.
+The page is a pure function of the results directory (no dates, no clocks, no machine names), so
+tests/test_docs.py can regenerate it and compare: a figure in the docs cannot drift from its JSON. A
+results file that is missing is left out; one this script does not know is listed at the end, unrendered.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import runpy
 import statistics
 import sys
 from collections.abc import Callable
@@ -245,34 +245,7 @@ SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("families.json", families), ("handover.json", handover), ("fidelity.json", fidelity),
     ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood), ("cold_start.json", cold_start),
 ]
-def camera_families(d: dict[str, Any]) -> list[str]:
-    rows = []
-    for fam, s in d["families"].items():
-        rows.append([fam, str(s["n"]), f3(s["coverage_median"]), f3(s["coverage_p10"]), f3(s["overlap_median"]),
-                     f"{s['found']}/{s['n']}", f1(s["first_detection_median_s"]),
-                     f"{s['reacquired']}/{s['losses']}", f3(s["consistency_median"]),
-                     f3(s.get("coverage_truth_median")) if "coverage_truth_median" in s else "—"])
-    lo, hi = d["seeds"]
-    return ["## Camera detections only: families F and G", "",
-            f"`python benchmarks/families.py --families F,G --seeds {hi - lo + 1} --json F` "
-            f"(benchmarks/camera_families.py): seeds {lo}–{hi}, {d['duration_s']:.0f} s missions; F a target known "
-            "only to a 150–400 m cue, G one that turns 45–120° or stops while every detector is blind "
-            "(docs/design.md §13). Coverage from first sight; F is also flown on truth fixes.", "",
-            *table(["family", "runs", "coverage median", "p10", "overlap median", "found", "first detection median s",
-                    "losses re-acquired", "consistency median", "F on truth: coverage median"], rows)]
-
-
-def search_patterns(d: dict[str, Any]) -> list[str]:
-    lo, hi = d["seeds"]
-    rows = [[name, f"{p['found']}/{p['of']}", f1(p["first_detection_median_s"]), f3(p["coverage_median"])]
-            for name, p in d["patterns"].items()]
-    return ["## Search: cloverleaf's against the expanding square", "",
-            f"`python benchmarks/search.py --seeds {hi - lo + 1} --json F`: family F seeds {lo}–{hi}, the same "
-            "aircraft, planner and detector; a seed never found counts as found at the mission's end.", "",
-            *table(["search", "found", "first detection median s", "coverage median"], rows)]
-
-
-SECTIONS += [("families_camera.json", camera_families), ("search.json", search_patterns)]
+SECTIONS += runpy.run_path(str(ROOT / "benchmarks" / "numbers_camera.py"))["CAMERA_SECTIONS"]  # F, G, search
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [
     (lambda n: n in {f"{c}.json" for c in FLOORS}, paper_cases), (lambda n: n.startswith("overlap_"), overlap),
 ]
