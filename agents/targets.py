@@ -7,28 +7,79 @@ so the team circles the last estimate (the documented behaviour) until fixes ret
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 
 from cloverleaf.kernel.eventlog import EventLog
 from cloverleaf.kernel.plan import TargetTrack
+from cloverleaf.kernel.search import SearchSettings, TargetStart, search_aim, searching, start_filter
 from cloverleaf.kernel.target_filter import FilterSettings, Fix, TargetFilter
 
 log = logging.getLogger(__name__)
 
 
 class TargetBook:
-    def __init__(self, vehicle_id: str, targets: Sequence[str], settings: FilterSettings, event_log: EventLog) -> None:
+    def __init__(self, vehicle_id: str, targets: Sequence[str], settings: FilterSettings, event_log: EventLog,
+                 starts: Sequence[TargetStart] = (), search: SearchSettings | None = None) -> None:
+        """`starts`: what is known of the targets at the start (a cue or a handover fix: camera
+        detections only); `search`: plan on search aims (`plan_tracks`), not only estimates."""
         self.vehicle_id, self.ids, self.log = vehicle_id, tuple(targets), event_log
         self.filters = {t: TargetFilter(settings) for t in self.ids}
+        for st in starts:
+            if st.id in self.filters:
+                start_filter(self.filters[st.id], st)
+        self.search = search
         self.lost: set[str] = set()
+        self.future = 0  # fixes stamped later than now: counted and dropped
+        self.searching: set[str] = set()
+        # camera detections wait here until the next plan, then are fused in time order: the
+        # mesh may deliver two aircraft's detections out of order, and the filter drops a late one
+        self.pending: list[tuple[str, Fix]] = []
+        self.arrived: dict[tuple[str, int], float] = {}  # (target, aircraft): when it reached the cue
 
-    def add(self, target: str, fix: Fix) -> bool:
-        """Apply a fix; False for a target this mission does not have."""
+    def add(self, target: str, fix: Fix, now_s: float | None = None, ahead_s: float = 1.0) -> bool:
+        """Apply a fix; False for a target this mission does not have. A fix stamped more
+        than `ahead_s` after `now_s` (when given: the last state's time, which in lockstep is
+        the last cycle's) is from no clock of this mission: counted and dropped."""
         f = self.filters.get(target)
         if f is None:
             return False
+        if now_s is not None and fix.t_s > now_s + ahead_s:
+            self.future += 1
+            return True
+        if self.search is not None:
+            self.pending.append((target, fix))
+            return True
         f.update(fix)
         return True
+
+    def settle(self) -> None:
+        """Fuse the detections waiting, oldest first (ties in a fixed order)."""
+        batch, self.pending = sorted(self.pending, key=lambda p: (p[1].t_s, p[1].pos_ne_m, p[0])), []
+        for target, fix in batch:
+            self.filters[target].update(fix)
+
+    def plan_tracks(self, t_s: float, index: int, n_aircraft: int,
+                    own_ne: tuple[float, float] | None = None) -> list[TargetTrack]:
+        """What aircraft `index` of `n_aircraft` (at `own_ne`) plans on at t_s: each target's
+        estimate, or, while it is to be searched for, this aircraft's search aim
+        (`kernel.search`); a cue's sweep starts when the aircraft reaches the cue."""
+        if self.search is None:
+            return self.tracks(t_s)
+        self.settle()
+        out = []
+        for tid in self.ids:
+            f = self.filters[tid]
+            if not f.ready():
+                continue
+            hunt = searching(f, t_s, self.search)
+            if hunt != (tid in self.searching):
+                (self.searching.add if hunt else self.searching.discard)(tid)
+                log.info("%s t=%.1f s: target %s: %s", self.vehicle_id, t_s, tid, "searching" if hunt else "tracking")
+                self.log.write("target_search" if hunt else "target_track", target=tid, t_s=t_s)
+            out.append(search_aim(f, t_s, index, n_aircraft, self.search, self._arrival(tid, index, t_s, own_ne))
+                       if hunt else f.track(t_s, False))
+        return out
 
     def ready(self) -> bool:
         return all(f.ready() for f in self.filters.values())
@@ -50,12 +101,25 @@ class TargetBook:
                 log.info("%s t=%.1f s: target %s found again", self.vehicle_id, t_s, tid)
                 self.log.write("target_found", target=tid, t_s=t_s)
 
+    def _arrival(self, tid: str, index: int, t_s: float, own_ne: tuple[float, float] | None) -> float | None:
+        """When this aircraft reached the cue of a target never seen (now, if it has not yet)."""
+        cue = self.filters[tid].cue
+        if own_ne is None or cue is None or self.filters[tid].last_fix_s is not None:
+            return None
+        key = (tid, index)
+        margin = self.search.arrive_margin_m if self.search is not None else 0.0
+        if key not in self.arrived and math.dist(own_ne, cue[:2]) <= cue[2] + margin:
+            self.arrived[key] = t_s
+        return self.arrived.get(key, t_s)
+
     def tracks(self, t_s: float) -> list[TargetTrack]:
         """Every target's estimate for planning at t_s, in the mission's order."""
+        self.settle()
         return [self.filters[t].track(t_s) for t in self.ids if self.filters[t].ready()]
 
     def estimates(self, t_s: float) -> tuple[tuple[str, tuple[float, float, float, float]], ...]:
         """Every ready target's estimate at t_s by id: (N, E, vN, vE)."""
+        self.settle()
         out = []
         for t in self.ids:
             if self.filters[t].ready():
@@ -70,3 +134,9 @@ class TargetBook:
     @property
     def late_fixes(self) -> int:
         return sum(f.late for f in self.filters.values())
+
+    def dropped(self) -> dict[str, int]:
+        """Fixes counted and dropped, by why: late, not numbers, outside the gate or cue, from the future."""
+        fs = self.filters.values()
+        return {"late": self.late_fixes, "invalid": sum(f.invalid for f in fs), "gated": sum(f.gated for f in fs),
+                "future": self.future}

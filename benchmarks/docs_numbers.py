@@ -4,16 +4,16 @@
     python benchmarks/docs_numbers.py --check            # exit 1 if docs/numbers.md is out of date
     python benchmarks/docs_numbers.py --results DIR --out FILE
 
-The page is a pure function of the results directory (no dates, no clocks, no machine
-names), so tests/test_docs.py can regenerate it and compare: a figure in the docs cannot
-drift from its JSON. A results file that is missing is left out; one this script does not
-know is listed at the end, unrendered.
+The page is a pure function of the results directory (no dates, no clocks, no machine names), so
+tests/test_docs.py can regenerate it and compare: a figure in the docs cannot drift from its JSON. A
+results file that is missing is left out; one this script does not know is listed at the end, unrendered.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import runpy
 import statistics
 import sys
 from collections.abc import Callable
@@ -245,6 +245,7 @@ SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("families.json", families), ("handover.json", handover), ("fidelity.json", fidelity),
     ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood), ("cold_start.json", cold_start),
 ]
+SECTIONS += runpy.run_path(str(ROOT / "benchmarks" / "numbers_camera.py"))["CAMERA_SECTIONS"]  # F, G, search
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [
     (lambda n: n in {f"{c}.json" for c in FLOORS}, paper_cases), (lambda n: n.startswith("overlap_"), overlap),
 ]

@@ -98,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     run.add_argument("--insist", action="store_true", help=INSIST_HELP)
+    run.add_argument("--target-fixes", choices=("truth", "camera"), default="truth",
+                     help="truth: the agents plan on the true target; camera: only on what each aircraft's "
+                          "simulated detector finds ([detection] in the scenario)")
     run.set_defaults(func="cmd_run")
 
     launch = sub.add_parser("launch", help="start the simulator and one agent process per vehicle on this machine")
@@ -127,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--target-file", metavar="TRACK",
                         help="target fixes from a track file (CSV or GeoJSON), replayed by a `cloverleaf target "
                              "--file` process; the simulator publishes none")
+    launch.add_argument("--target-fixes", choices=("mesh", "camera"), default="mesh",
+                        help="mesh: the simulator publishes fixes of the true target; camera: only each aircraft's "
+                             "simulated detector finds it ([detection] in the scenario), and the agents search")
     launch.add_argument("--quiet", action="store_true")
     launch.add_argument("--report", metavar="DIR", help="write the run record, figures and a Markdown summary to DIR")
     launch.add_argument("--insist", action="store_true", help=INSIST_HELP)

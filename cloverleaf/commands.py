@@ -36,7 +36,8 @@ def cmd_run(args: argparse.Namespace) -> int:
              scenario.duration_s, scenario.planner.scheme)
     with tqdm(total=scenario.duration_s, unit="sim s", disable=args.quiet, file=sys.stderr,
               bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:
-        record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n))
+        record = run_closed_loop(scenario, progress=lambda t: bar.update(min(t, bar.total) - bar.n),
+                                 target_fixes=args.target_fixes)
     _write_outputs(args, record, summarize(record, window=args.window))
     return 0
 
@@ -151,6 +152,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                        faults=faults, plan_faults=overrides(PlanFaultSettings, args, prefix="faults__"),
                        log_dir=args.log_dir, keep_workdir=args.keep_workdir, tls_dir=args.tls, field=args.field,
                        target_file=args.target_file, reboots=tuple(args.reboot), signing=args.signing,
+                       target_fixes=args.target_fixes,
                        view=overrides(ViewSettings, args, prefix="view__"))
     try:
         record, failures = launch(cfg)
