@@ -1,7 +1,7 @@
 """The planner on families of seeded random scenarios it was not tuned on.
 
-    python benchmarks/families.py [--seeds K] [--seed-base B] [--families A,B,C,D,E]
-                                  [--duration S] [--workers 2] [--json F]
+    python benchmarks/families.py [--seeds K] [--seed-base B] [--families A,B,C,D,E,I]
+                                  [--duration S] [--workers 2] [--defaults] [--json F]
 
 Families (every scenario feasible by construction: every aircraft can reach every target
 at its top speed within the first third of the mission):
@@ -10,10 +10,12 @@ at its top speed within the first third of the mission):
   C  2 or 3 targets (stationary or up to 12 m/s), two UAVs per target
   D  2 UAVs, one target moving at 0-20 m/s in any direction
   E  as many UAVs as targets (2 or 3 of each): every aircraft must take its own
-Aircraft fly 100 ft apart from 300 ft, start at 20 m/s. Planner settings are the ones the
-README tells a user to pick: 4 objective samples per segment for any team, and in wind
-the 30 s horizon of the paper's wind case (chosen on tuning seeds 1000-1009: D's median
-0.945 -> 0.979 and overlap 0.248 -> 0.032 with 4 samples, A and E unchanged).
+  I  3 or 4 UAVs, one target moving at 0-12 m/s, in a wind of 0-20 kt
+Aircraft fly 100 ft apart from 300 ft, start at 20 m/s. With `--defaults` the scenarios
+have no [planner] table at all (what a user who sets nothing gets: the settings are
+chosen from the scenario, kernel.planner_choice); without it, the settings the README
+recommended before they were chosen: 4 objective samples per segment for any team, and
+in wind the 30 s horizon of the paper's wind case.
 
 Seeds: reported figures use seeds 0..K-1 (the default); tune on others (--seed-base 1000).
 Prints per family the median and 10th percentile of per-target coverage, the median
@@ -45,7 +47,7 @@ from cloverleaf.kernel.scenario import parse_scenario
 from cloverleaf.sim.reporting.summary import summarize
 
 KNOT_M_S = 0.514444
-FAMILIES = "ABCDE"
+FAMILIES = "ABCDEI"
 
 
 def _target(rng: random.Random, radius_m: float, max_speed: float, stationary_p: float) -> dict[str, Any]:
@@ -79,8 +81,15 @@ def _separated(targets: list[dict[str, Any]], min_m: float = 300.0) -> bool:
                for i, a in enumerate(targets) for b in targets[i + 1:])
 
 
-def make_scenario(family: str, seed: int, duration_s: float) -> dict[str, Any]:
-    """One scenario of a family, as the parsed TOML of a scenario file."""
+def _wind(rng: random.Random) -> tuple[float, float]:
+    """A steady wind of 0-20 kt from any direction (north, east: where the air goes)."""
+    speed, frm = rng.uniform(0.0, 20.0) * KNOT_M_S, rng.uniform(0, 2 * math.pi)
+    return -speed * math.cos(frm), -speed * math.sin(frm)
+
+
+def make_scenario(family: str, seed: int, duration_s: float, defaults: bool = False) -> dict[str, Any]:
+    """One scenario of a family, as the parsed TOML of a scenario file (`defaults`: no
+    [planner] table)."""
     rng = random.Random(f"{family}-{seed}")
     for _ in range(1000):
         wind = (0.0, 0.0)
@@ -88,8 +97,9 @@ def make_scenario(family: str, seed: int, duration_s: float) -> dict[str, Any]:
             n_uav, targets = rng.randint(2, 4), [{"north_m": 0.0, "east_m": 0.0, "vel_north_m_s": 0.0,
                                                    "vel_east_m_s": 0.0}]
             if family == "B":
-                speed, frm = rng.uniform(0.0, 20.0) * KNOT_M_S, rng.uniform(0, 2 * math.pi)
-                wind = (-speed * math.cos(frm), -speed * math.sin(frm))
+                wind = _wind(rng)
+        elif family == "I":
+            n_uav, targets, wind = rng.randint(3, 4), [_target(rng, 0.0, 12.0, 0.0)], _wind(rng)
         elif family == "C":
             m = rng.choice((2, 3))
             n_uav, targets = 2 * m, [_target(rng, 800.0, 12.0, 0.5) for _ in range(m)]
@@ -109,27 +119,33 @@ def make_scenario(family: str, seed: int, duration_s: float) -> dict[str, Any]:
     planner: dict[str, Any] = {"samples_per_segment": 4 if n_uav >= 2 else 2}
     if windy:
         planner["horizon_s"] = 30.0
-    return {"name": f"{family}{seed}", "duration_s": duration_s, "wind": {"north_m_s": wind[0], "east_m_s": wind[1]},
+    data = {"name": f"{family}{seed}", "duration_s": duration_s, "wind": {"north_m_s": wind[0], "east_m_s": wind[1]},
             "planner": planner, "vehicles": vehicles,
             "targets": [{"id": f"tgt{j + 1}", **t} for j, t in enumerate(targets)]}
+    if defaults:
+        del data["planner"]
+    return data
 
 
-def run_one(job: tuple[str, int, float, dict[str, Any]]) -> dict[str, Any]:
-    family, seed, duration_s, overrides = job
-    data = make_scenario(family, seed, duration_s)
+def run_one(job: tuple[str, int, float, bool, dict[str, Any]]) -> dict[str, Any]:
+    family, seed, duration_s, defaults, overrides = job
+    data = make_scenario(family, seed, duration_s, defaults)
     for key, value in overrides.items():  # --planner KEY=VALUE (weights as weights.NAME)
         if key.startswith("weights."):
-            data["planner"].setdefault("weights", {})[key.split(".", 1)[1]] = value
+            data.setdefault("planner", {}).setdefault("weights", {})[key.split(".", 1)[1]] = value
         else:
-            data["planner"][key] = value
+            data.setdefault("planner", {})[key] = value
     start = time.perf_counter()
-    out = summarize(run_closed_loop(parse_scenario(data, f"{family}{seed}")))
+    scenario = parse_scenario(data, f"{family}{seed}")
+    out = summarize(run_closed_loop(scenario))
     return {"family": family, "seed": seed, "n_uav": len(data["vehicles"]), "n_targets": len(data["targets"]),
             "wind_m_s": round(math.hypot(data["wind"]["north_m_s"], data["wind"]["east_m_s"]), 2),
             "target_speeds_m_s": [round(math.hypot(t["vel_north_m_s"], t["vel_east_m_s"]), 2) for t in data["targets"]],
             "coverage": [t["coverage"] for t in out["targets"].values()],
             "overlap": [t["overlap"] for t in out["targets"].values()],
-            "failed_solves": out["failed_solves"], "wall_s": round(time.perf_counter() - start, 1)}
+            "failed_solves": out["failed_solves"], "wall_s": round(time.perf_counter() - start, 1),
+            "planner": {"horizon_s": scenario.planner.horizon_s,
+                        "samples_per_segment": scenario.planner.samples_per_segment}}
 
 
 def family_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -149,11 +165,14 @@ def main() -> int:
     ap.add_argument("--planner", action="append", default=[], metavar="KEY=VALUE",
                     help="override a [planner] setting in every scenario (tuning), e.g. samples_per_segment=4 "
                          "or weights.overlap_pair=1")
+    ap.add_argument("--defaults", action="store_true",
+                    help="no [planner] table: the settings a user who sets nothing gets")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     fams = args.families.split(",")
     overrides = {k: json.loads(v) for k, v in (o.split("=", 1) for o in args.planner)}
-    jobs = [(f, s, args.duration, overrides) for f in fams for s in range(args.seed_base, args.seed_base + args.seeds)]
+    seeds = range(args.seed_base, args.seed_base + args.seeds)
+    jobs = [(f, s, args.duration, args.defaults, overrides) for f in fams for s in seeds]
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.workers) as pool:
@@ -174,7 +193,7 @@ def main() -> int:
     print(f"{len(rows)} runs in {elapsed / 60:.1f} min on {args.workers} workers")
     if args.json:
         out = {"seeds": [args.seed_base, args.seed_base + args.seeds - 1], "duration_s": args.duration,
-               "planner_overrides": overrides,
+               "defaults": args.defaults, "planner_overrides": overrides,
                "elapsed_s": round(elapsed, 1), "families": figures, "runs": rows}
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0

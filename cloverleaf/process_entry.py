@@ -5,12 +5,15 @@ the one place `cloverleaf sim` and `cloverleaf agent` are built, launched or dep
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import replace
 from typing import Any
 
 from cloverleaf.kernel.tables import NAME_RE, NAME_RULE, ScenarioError
 from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings, TargetSettings, ViewerSettings
+
+log = logging.getLogger("cloverleaf")
 
 
 def scenario_of(path: str, scheme: str | None) -> Any:
@@ -21,6 +24,8 @@ def scenario_of(path: str, scheme: str | None) -> Any:
     if not path:
         raise ScenarioError("no scenario file (give one, or `scenario` in --config)")
     scenario = load_scenario(path, scheme_names())
+    for key, choice in scenario.planner_choices.items():  # what the file left unset, and what was chosen
+        log.info("%s: planner %s = %g (not set in the file: %s)", scenario.name, key, choice.value, choice.why)
     return scenario.with_scheme(scheme, scheme_names()) if scheme else scenario
 
 

@@ -20,6 +20,7 @@ from cloverleaf.kernel.clock import MissionClock, parse_utc
 from cloverleaf.kernel.config import Fence, PlannerConfig, Weights
 from cloverleaf.kernel.file_limits import MAX_DEPTH, SCENARIO_MAX_BYTES, check_depth, read_limited
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
+from cloverleaf.kernel.planner_choice import Choice, choose, target_velocities
 from cloverleaf.kernel.scenario_tables import (
     camera_table,
     fence_table,
@@ -78,6 +79,7 @@ class PlannerSettings:
     samples_per_segment: int = 2
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
+    explicit: frozenset[str] = frozenset()  # the keys the file gives (the rest are chosen or defaults)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,6 +99,8 @@ class Scenario:
     fence: Fence = field(default_factory=Fence)
     filter: FilterSettings = field(default_factory=FilterSettings)
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
+    # the planner settings the file left unset and `kernel.planner_choice` chose, with why
+    planner_choices: dict[str, Choice] = field(default_factory=dict, compare=False)
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:
@@ -194,10 +198,9 @@ def _planner(t: Table, schemes: Sequence[str] | None) -> PlannerSettings:
         samples_per_segment=t.integer("samples_per_segment", d.samples_per_segment, 2, 16),
         weights=weights_table(t.table("weights")),
         surrogate=surrogate_table(t.table("surrogate")),
+        explicit=frozenset(k for k in t.data if k not in ("weights", "surrogate")),
     )
     t.done()
-    if p.replan_s >= p.horizon_s:
-        raise t.error("replan_s", f"must be shorter than horizon_s ({p.horizon_s:g})")
     if p.samples_per_segment % 2:
         raise t.error("samples_per_segment", f"must be even (Simpson's rule), got {p.samples_per_segment}")
     return p
@@ -236,6 +239,11 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
     fence = fence_table(top.table("fence"))
     estimation = filter_table(top.table("estimation"))
     top.done()
+    choices = choose(planner.explicit, wind_ne, [v.limits.speed_min_m_s for v in vehicles], len(vehicles),
+                     target_velocities(targets))
+    planner = replace(planner, **{k: c.value for k, c in choices.items()})  # type: ignore[arg-type]
+    if planner.replan_s >= planner.horizon_s:
+        raise ScenarioError(f"{source}: planner.replan_s: must be shorter than horizon_s ({planner.horizon_s:g})")
     for kind, items in (("vehicles", vehicles), ("targets", targets)):
         ids = [i.id for i in items]
         dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -256,6 +264,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         fence=fence,
         filter=estimation,
         raw=_portable(data, Path(source).parent),
+        planner_choices=choices,
         **home_vals,
     )
 

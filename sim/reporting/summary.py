@@ -89,6 +89,8 @@ def summarize(rec: RunRecord, window: tuple[float, float] | None = None) -> dict
     out: dict[str, Any] = {
         "scenario": rec.scenario.name,
         "scheme": rec.scenario.planner.scheme,
+        # the planner settings the scenario left unset, as chosen from it (kernel.planner_choice)
+        "planner_choices": {k: c.as_dict() for k, c in rec.scenario.planner_choices.items()},
         "duration_s": rec.scenario.duration_s,
         "coverage": float(np.mean([t["coverage"] for t in targets.values()])),
         "overlap": float(np.mean([t["overlap"] for t in targets.values()])),
