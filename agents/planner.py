@@ -102,7 +102,8 @@ class Planner:
         # 4); as the wind (or the target) lets one hold it, the pair weight takes over.
         peers = c.n_peer_slots if n_peers is None else n_peers
         pair = c.weights.overlap_pair * holdable
-        w = c.weights if peers > 1 else replace(c.weights, overlap=pair if peers == 1 else 0.0)
+        team = max(c.weights.overlap, c.weights.overlap_team * holdable)
+        w = replace(c.weights, overlap=team if peers > 1 else pair if peers == 1 else 0.0)
         return np.array([c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
                          *w.pack(), *c.camera.pack(), *c.surrogate.pack()], dtype=float)
 

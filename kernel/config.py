@@ -41,6 +41,7 @@ class Weights(Packed):
     # target, where the team minimum alone staggers the passes, paper case 4; 0.85 in a
     # 20 kt wind, where both aircraft could watch side by side, and without it both do).
     overlap_pair: float = 2.0
+    overlap_team: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
