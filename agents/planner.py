@@ -97,13 +97,16 @@ class Planner:
         """Per-vehicle numbers that enter the NLP as parameters, so that one compiled
         NLP serves every vehicle with the same grid and slot count."""
         c, lim = self.cfg, self.cfg.limits
-        # The overlap incentive with two or more peers flying. With one, the team minimum
-        # staggers the passes as long as no aircraft can hold the target alone (paper case
-        # 4); as the wind (or the target) lets one hold it, the pair weight takes over.
+        # The overlap incentive. With one peer, the team minimum staggers the passes as long
+        # as no aircraft can hold the target alone (paper case 4); as the wind (or the
+        # target) lets one hold it, the holdability-scaled weight takes over. With two or
+        # more peers the flat weight stands in calm air, and the scaled one in wind or on a
+        # moving target where it is larger (tuning seeds 1000-1005: family I's overlap
+        # median 0.051 -> 0.011, B's 0.048 -> 0.033, both at 8 samples).
         peers = c.n_peer_slots if n_peers is None else n_peers
-        pair = c.weights.overlap_pair * holdable
-        team = max(c.weights.overlap, c.weights.overlap_team * holdable)
-        w = replace(c.weights, overlap=team if peers > 1 else pair if peers == 1 else 0.0)
+        held = c.weights.overlap_pair * holdable
+        team = max(c.weights.overlap, held)
+        w = replace(c.weights, overlap=team if peers > 1 else held if peers == 1 else 0.0)
         return np.array([c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
                          *w.pack(), *c.camera.pack(), *c.surrogate.pack()], dtype=float)
 

@@ -155,8 +155,15 @@ def families(d: dict[str, Any]) -> list[str]:
                      f3(s["coverage_median"]), f3(s["coverage_p10"]), f3(s["overlap_median"]),
                      str(s["failed_solves"])])
     lo, hi = d["seeds"]
-    return ["## Scenario families", "", f"`python benchmarks/families.py --json F`: seeded random scenarios, "
-            f"seeds {lo}–{hi} per family, {d['duration_s']:.0f} s missions, per-target coverage; planner "
+    if d.get("defaults"):
+        title, flag, what = ("## Scenario families: what a user gets", " --defaults",
+                             "no `[planner]` table: every setting chosen from the scenario "
+                             "(`kernel/planner_choice.py`)")
+    else:
+        title, flag, what = ("## Scenario families: the settings the README recommended before", "",
+                             "4 samples per segment for any team, a 30 s horizon in wind")
+    return [title, "", f"`python benchmarks/families.py{flag} --json F`: seeded random scenarios, "
+            f"seeds {lo}–{hi} per family, {d['duration_s']:.0f} s missions, per-target coverage; {what}; planner "
             f"overrides: {d['planner_overrides'] or 'none'}. Wall time {d['elapsed_s'] / 60:.1f} min.", "",
             *table(["family", "UAVs", "targets", "wind up to m/s", "runs", "coverage median", "p10",
                     "overlap median", "failed solves"], rows)]
@@ -242,7 +249,8 @@ def cold_start(d: dict[str, Any]) -> list[str]:
 
 SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("solve.json", solve), ("compile_flags.json", compile_flags), ("mesh.json", mesh), ("scale.json", scale),
-    ("families.json", families), ("handover.json", handover), ("fidelity.json", fidelity),
+    ("families_defaults.json", families), ("families.json", families), ("handover.json", handover),
+    ("fidelity.json", fidelity),
     ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood), ("cold_start.json", cold_start),
 ]
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [

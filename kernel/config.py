@@ -36,12 +36,12 @@ class Weights(Packed):
     distance_scale_m: float = 500.0
     view: float = 1.0
     overlap: float = 0.5
-    # The overlap weight when exactly one peer flies, scaled by how nearly one aircraft can
-    # hold the target alone (agents.planner.holdability: 0 in calm air over a stationary
-    # target, where the team minimum alone staggers the passes, paper case 4; 0.85 in a
-    # 20 kt wind, where both aircraft could watch side by side, and without it both do).
+    # The overlap weight scaled by how nearly one aircraft can hold the target alone
+    # (agents.planner.holdability: 0 in calm air over a stationary target, where the team
+    # minimum alone staggers the passes, paper case 4; 0.85 in a 20 kt wind, where the
+    # aircraft could watch side by side, and without it do). With one peer it is the
+    # weight; with two or more the larger of it and `overlap`.
     overlap_pair: float = 2.0
-    overlap_team: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)

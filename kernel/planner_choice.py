@@ -16,17 +16,20 @@ import numpy as np
 
 # Wind at or above this fraction of the slowest stall speed gets the paper's wind horizon
 # (case 5: 7.7 m/s against 11.2 m/s stall = 0.69, 30 s): downwind legs cover ground
-# faster than the 20 s horizon sees ahead.
+# faster than the 20 s horizon sees ahead. Three or more aircraft on a target that moves
+# through the air that fast get it too: their hand-overs are planned a pass ahead
+# (tuning seeds 1000-1005 of family I: overlap 0.34 -> 0.03 and 0.17 -> 0.10 on the two
+# fast-target calm-air draws).
 WIND_HORIZON_RATIO = 0.5
 WIND_HORIZON_S = 30.0
 CALM_HORIZON_S = 20.0
-# Hand-overs need sub-second timing (README, "Planner settings"): 4 objective samples per
-# segment once three or more aircraft share a target, or two share one that either of them
-# could nearly hold alone (the target's speed through the air mass against stall at or
-# above this). Two aircraft over a target in calm air stagger their passes on the team
-# minimum alone (paper case 4) and keep Simpson's 2.
-HOLD_RATIO = 0.5
-FINE_SAMPLES = 4
+# Any team samples the objective 4 times per segment: hand-overs, and the moment a peer
+# leaves a target, need sub-second timing (tuning seeds 1000-1005: families C and E lost
+# 0.02 of median coverage with Simpson's 2). Three or more on one target hand over every
+# few seconds and get 8 (every 0.25 s; family B's overlap median 0.059 -> 0.033, I's
+# 0.052 -> 0.011 on the same seeds). A lone aircraft keeps the paper's 2.
+CROWD_SAMPLES = 8
+TEAM_SAMPLES = 4
 COARSE_SAMPLES = 2
 
 
@@ -72,24 +75,26 @@ def choose(explicit: frozenset[str], wind_ne: tuple[float, float], stall_speeds_
     """The unset settings' values and why (`explicit`: the [planner] keys the file gives)."""
     stall = min(stall_speeds_m_s) if stall_speeds_m_s else 11.176
     wind = math.hypot(*wind_ne)
+    per_target = math.ceil(n_vehicles / max(len(target_vels), 1))
     out: dict[str, Choice] = {}
     if "horizon_s" not in explicit:
-        r = wind / stall
-        windy = r >= WIND_HORIZON_RATIO
-        out["horizon_s"] = Choice(WIND_HORIZON_S if windy else CALM_HORIZON_S,
-                                  f"wind {wind:.1f} m/s is {r:.2f} of stall speed ({'at least' if windy else 'below'} "
-                                  f"{WIND_HORIZON_RATIO:g})")
-    if "samples_per_segment" not in explicit:
-        per_target = math.ceil(n_vehicles / max(len(target_vels), 1))
-        hold = air_speed_ratio(target_vels, wind_ne, stall)
-        if per_target >= 3:
-            out["samples_per_segment"] = Choice(FINE_SAMPLES, f"{per_target} aircraft per target hand over")
-        elif per_target == 2 and hold >= HOLD_RATIO:
-            out["samples_per_segment"] = Choice(FINE_SAMPLES, f"2 aircraft per target, and one could nearly hold it "
-                                                              f"alone (speed through the air {hold:.2f} of stall)")
+        r, air = wind / stall, air_speed_ratio(target_vels, wind_ne, stall)
+        if r >= WIND_HORIZON_RATIO:
+            out["horizon_s"] = Choice(WIND_HORIZON_S, f"wind {wind:.1f} m/s is {r:.2f} of stall speed "
+                                                      f"(at least {WIND_HORIZON_RATIO:g})")
+        elif per_target >= 3 and air >= WIND_HORIZON_RATIO:
+            out["horizon_s"] = Choice(WIND_HORIZON_S, f"{per_target} aircraft per target, and it moves through "
+                                                      f"the air at {air:.2f} of stall speed (at least "
+                                                      f"{WIND_HORIZON_RATIO:g})")
         else:
-            why = ("one aircraft per target" if per_target < 2 else
-                   f"2 aircraft per target stagger their passes (speed through the air {hold:.2f} of stall, "
-                   f"below {HOLD_RATIO:g})")
-            out["samples_per_segment"] = Choice(COARSE_SAMPLES, why)
+            out["horizon_s"] = Choice(CALM_HORIZON_S, f"wind {wind:.1f} m/s is {r:.2f} of stall speed (below "
+                                                      f"{WIND_HORIZON_RATIO:g})")
+    if "samples_per_segment" not in explicit:
+        if per_target >= 3:
+            out["samples_per_segment"] = Choice(CROWD_SAMPLES, f"{per_target} aircraft per target hand over "
+                                                               "every few seconds")
+        elif n_vehicles >= 2:
+            out["samples_per_segment"] = Choice(TEAM_SAMPLES, f"a team of {n_vehicles} hands over")
+        else:
+            out["samples_per_segment"] = Choice(COARSE_SAMPLES, "one aircraft")
     return out

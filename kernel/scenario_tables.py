@@ -47,7 +47,6 @@ def weights_table(t: Table) -> Weights:
         view=t.num("view", d.view, non_negative),
         overlap=t.num("overlap", d.overlap, non_negative),
         overlap_pair=t.num("overlap_pair", d.overlap_pair, non_negative),
-        overlap_team=t.num("overlap_team", d.overlap_team, non_negative),
     )
     t.done()
     return w

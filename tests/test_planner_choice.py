@@ -27,10 +27,9 @@ def scenario(n_uav, planner="", wind=CALM, target=""):
                  f'{vehicles(n_uav)}[[targets]]\nid = "tgt1"\n{target}')
 
 
-def test_calm_air_and_a_lone_or_paired_aircraft_keep_the_paper_settings():
-    for n in (1, 2):
-        c = choose(frozenset(), CALM, STALL * n, n, [(0.0, 0.0)])
-        assert (c["horizon_s"].value, c["samples_per_segment"].value) == (20.0, 2)
+def test_calm_air_and_a_lone_aircraft_keep_the_paper_settings():
+    c = choose(frozenset(), CALM, STALL, 1, [(0.0, 0.0)])
+    assert (c["horizon_s"].value, c["samples_per_segment"].value) == (20.0, 2)
 
 
 def test_wind_lengthens_the_horizon_and_says_why():
@@ -38,17 +37,21 @@ def test_wind_lengthens_the_horizon_and_says_why():
     assert c["horizon_s"].value == 30.0 and "wind 10.3 m/s is 0.92 of stall speed" in c["horizon_s"].why
 
 
-def test_three_on_a_target_or_two_on_one_that_one_could_hold_sample_finer():
-    assert choose(frozenset(), CALM, STALL * 3, 3, [(0.0, 0.0)])["samples_per_segment"].value == 4
-    assert choose(frozenset(), WIND_20KT, STALL * 2, 2, [(0.0, 0.0)])["samples_per_segment"].value == 4
-    assert choose(frozenset(), CALM, STALL * 2, 2, [(9.0, 0.0)])["samples_per_segment"].value == 4
-    # two per target over two targets (two_targets: one moving at 5 m/s): Simpson's 2
-    assert choose(frozenset(), CALM, STALL * 4, 4, [(0.0, 0.0), (0.0, 5.0)])["samples_per_segment"].value == 2
+def test_three_on_a_fast_target_plan_further_ahead_two_do_not():
+    assert choose(frozenset(), CALM, STALL * 3, 3, [(9.0, 0.0)])["horizon_s"].value == 30.0
+    assert choose(frozenset(), CALM, STALL * 2, 2, [(9.0, 0.0)])["horizon_s"].value == 20.0
+    assert choose(frozenset(), CALM, STALL * 3, 3, [(0.0, 0.0)])["horizon_s"].value == 20.0
+
+
+def test_a_team_samples_finer_and_a_crowd_finer_still():
+    assert choose(frozenset(), CALM, STALL * 2, 2, [(0.0, 0.0)])["samples_per_segment"].value == 4
+    assert choose(frozenset(), CALM, STALL * 2, 2, [(0.0, 0.0), (0.0, 5.0)])["samples_per_segment"].value == 4
+    assert choose(frozenset(), CALM, STALL * 3, 3, [(0.0, 0.0)])["samples_per_segment"].value == 8
 
 
 def test_the_loader_tells_unset_from_set_to_the_default():
     chosen = scenario(3, wind=WIND_20KT)
-    assert chosen.planner.horizon_s == 30.0 and chosen.planner.samples_per_segment == 4
+    assert chosen.planner.horizon_s == 30.0 and chosen.planner.samples_per_segment == 8
     assert set(chosen.planner_choices) == {"horizon_s", "samples_per_segment"}
     given = scenario(3, "[planner]\nhorizon_s = 20.0\nsamples_per_segment = 2\n", WIND_20KT)
     assert given.planner.horizon_s == 20.0 and given.planner.samples_per_segment == 2
@@ -56,8 +59,8 @@ def test_the_loader_tells_unset_from_set_to_the_default():
 
 
 def test_a_track_counts_at_its_fastest_leg():
-    s = scenario(2, target="waypoints = [[0.0, 0.0], [0.0, 100.0], [0.0, 100.0]]\nspeed_m_s = 9.0\n")
-    assert s.planner.samples_per_segment == 4 and "0.81 of stall" in s.planner_choices["samples_per_segment"].why
+    s = scenario(3, target="waypoints = [[0.0, 0.0], [0.0, 100.0], [0.0, 100.0]]\nspeed_m_s = 9.0\n")
+    assert s.planner.horizon_s == 30.0 and "at 0.81 of stall" in s.planner_choices["horizon_s"].why
 
 
 def test_a_replan_longer_than_the_chosen_horizon_is_still_refused():
@@ -66,7 +69,8 @@ def test_a_replan_longer_than_the_chosen_horizon_is_still_refused():
         parse(text)
 
 
-def test_the_paper_cases_get_the_paper_settings(scenario_dir):
+def test_the_paper_cases_keep_the_paper_settings(scenario_dir):
+    """case 1, 2, 3 and 5 by the rule; case 4 and two_targets set Simpson's 2 in their files."""
     for case, horizon, samples in (("case1", 20.0, 2), ("case2", 20.0, 2), ("case4", 20.0, 2), ("case5", 30.0, 2),
                                    ("two_targets", 20.0, 2)):
         s = load_scenario(scenario_dir / f"{case}.toml", scheme_names())
