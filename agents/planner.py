@@ -101,8 +101,8 @@ class Planner:
         # as no aircraft can hold the target alone (paper case 4); as the wind (or the
         # target) lets one hold it, the holdability-scaled weight takes over. With two or
         # more peers the flat weight stands in calm air, and the scaled one in wind or on a
-        # moving target where it is larger (tuning seeds 1000-1005: family I's overlap
-        # median 0.051 -> 0.011, B's 0.048 -> 0.033, both at 8 samples).
+        # moving target where it is larger (benchmarks/families.py --defaults, tuning seeds
+        # 1000-1005 at 8 samples: family I's overlap median 0.051 -> 0.026, B's 0.048 -> 0.043).
         peers = c.n_peer_slots if n_peers is None else n_peers
         held = c.weights.overlap_pair * holdable
         team = max(c.weights.overlap, held)

@@ -26,8 +26,9 @@ CALM_HORIZON_S = 20.0
 # Any team samples the objective 4 times per segment: hand-overs, and the moment a peer
 # leaves a target, need sub-second timing (tuning seeds 1000-1005: families C and E lost
 # 0.02 of median coverage with Simpson's 2). Three or more on one target hand over every
-# few seconds and get 8 (every 0.25 s; family B's overlap median 0.059 -> 0.033, I's
-# 0.052 -> 0.011 on the same seeds). A lone aircraft keeps the paper's 2.
+# few seconds and get 8, every 0.25 s (the same seeds of B and I, 3-4 aircraft, from 4 to
+# 8 samples: overlap median 0.085 -> 0.048 and 0.083 -> 0.051; the held overlap weight of
+# agents.planner then takes them to 0.043 and 0.026). A lone aircraft keeps the paper's 2.
 CROWD_SAMPLES = 8
 TEAM_SAMPLES = 4
 COARSE_SAMPLES = 2

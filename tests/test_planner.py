@@ -1,6 +1,7 @@
 """The per-agent NLP: cold and warm solves, result objects, fallbacks, peer slots."""
 
 import math
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -161,3 +162,18 @@ def test_an_unconverged_iterate_flown_is_counted():
     assert st.failed_solves == 1 and st.fallbacks == 0
     assert st.unconverged + st.safe_loiters == 1  # which one depends on how feasible the iterate was
     assert st.unconverged == (1 if np.isfinite(res.max_defect) and res.max_defect <= 1e-2 else 0)
+
+
+def test_the_overlap_weight_grows_with_holdability_for_any_team(planner):
+    """One peer: overlap_pair * h (0 in calm air, case 4). Two or more: the flat weight in calm
+    air (three_uav), the held one where it is larger (a strong wind, a target near stall)."""
+    w = planner.cfg.weights
+    marked = Planner.__new__(Planner)  # the same vehicle with a marker overlap weight, to find its slot
+    marked.cfg = replace(planner.cfg, weights=replace(w, overlap=12345.0, overlap_pair=0.0))
+    at = int(np.flatnonzero(marked._constants(2, 0.0) == 12345.0)[0])
+    assert planner._constants(1, 0.0)[at] == 0.0
+    assert planner._constants(1, 0.85)[at] == pytest.approx(w.overlap_pair * 0.85)
+    assert planner._constants(2, 0.0)[at] == w.overlap
+    assert planner._constants(2, 0.1)[at] == w.overlap  # light wind: the flat weight is larger
+    assert planner._constants(2, 0.85)[at] == pytest.approx(w.overlap_pair * 0.85)
+    assert planner._constants(0, 0.85)[at] == 0.0
