@@ -146,25 +146,18 @@ def overlap(res: dict[str, Any]) -> list[str]:
 
 
 def families(d: dict[str, Any]) -> list[str]:
-    rows = []
-    for fam, s in d["families"].items():
-        runs = [r for r in d["runs"] if r["family"] == fam]
-        wind = max(r["wind_m_s"] for r in runs)
-        rows.append([fam, count([r["n_uav"] for r in runs]), count([r["n_targets"] for r in runs]), f1(wind),
-                     str(s["n"]),
-                     f3(s["coverage_median"]), f3(s["coverage_p10"]), f3(s["overlap_median"]),
-                     str(s["failed_solves"])])
+    runs = {fam: [r for r in d["runs"] if r["family"] == fam] for fam in d["families"]}
+    rows = [[fam, count([r["n_uav"] for r in runs[fam]]), count([r["n_targets"] for r in runs[fam]]),
+             f1(max(r["wind_m_s"] for r in runs[fam])), str(s["n"]),
+             *(f3(s[k]) for k in ("coverage_median", "coverage_p10", "overlap_median")), str(s["failed_solves"])]
+            for fam, s in d["families"].items()]
     lo, hi = d["seeds"]
-    if d.get("defaults"):
-        title, flag, what = ("## Scenario families: what a user gets", " --defaults",
-                             "no `[planner]` table: every setting chosen from the scenario "
-                             "(`kernel/planner_choice.py`)")
-    else:
-        title, flag, what = ("## Scenario families: the settings the README recommended before", "",
-                             "4 samples per segment for any team, a 30 s horizon in wind")
-    return [title, "", f"`python benchmarks/families.py{flag} --json F`: seeded random scenarios, "
-            f"seeds {lo}–{hi} per family, {d['duration_s']:.0f} s missions, per-target coverage; {what}; planner "
-            f"overrides: {d['planner_overrides'] or 'none'}. Wall time {d['elapsed_s'] / 60:.1f} min.", "",
+    what = (("what a user gets", " --defaults", "no `[planner]` table: every setting chosen from the scenario")
+            if d.get("defaults") else ("as the README recommended", "", "4 samples per team, 30 s in wind"))
+    return [f"## Scenario families: {what[0]}", "", f"`python benchmarks/families.py{what[1]} --json F`: seeded "
+            f"random scenarios, seeds {lo}–{hi} per family, {d['duration_s']:.0f} s missions, per-target coverage; "
+            f"{what[2]}; planner overrides: {d['planner_overrides'] or 'none'}. Wall time "
+            f"{d['elapsed_s'] / 60:.1f} min.", "",
             *table(["family", "UAVs", "targets", "wind up to m/s", "runs", "coverage median", "p10",
                     "overlap median", "failed solves"], rows)]
 
@@ -250,8 +243,8 @@ def cold_start(d: dict[str, Any]) -> list[str]:
 SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("solve.json", solve), ("compile_flags.json", compile_flags), ("mesh.json", mesh), ("scale.json", scale),
     ("families_defaults.json", families), ("families.json", families), ("handover.json", handover),
-    ("fidelity.json", fidelity),
-    ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood), ("cold_start.json", cold_start),
+    ("fidelity.json", fidelity), ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood),
+    ("cold_start.json", cold_start),
 ]
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [
     (lambda n: n in {f"{c}.json" for c in FLOORS}, paper_cases), (lambda n: n.startswith("overlap_"), overlap),
