@@ -75,3 +75,18 @@ def test_the_paper_cases_keep_the_paper_settings(scenario_dir):
                                    ("two_targets", 20.0, 2)):
         s = load_scenario(scenario_dir / f"{case}.toml", scheme_names())
         assert (s.planner.horizon_s, s.planner.samples_per_segment) == (horizon, samples), case
+
+
+@pytest.mark.slow
+def test_case4_wind_without_its_planner_table_hands_over(scenario_dir):
+    """The issue's user: case4_wind's file with no [planner] table gets the wind settings chosen."""
+    from cloverleaf.closed_loop import run_closed_loop
+    from cloverleaf.sim.reporting.summary import summarize
+
+    data = tomllib.loads((scenario_dir / "case4_wind.toml").read_text())
+    del data["planner"]
+    s = parse_scenario(data, "case4_wind_no_planner.toml", scheme_names())
+    assert set(s.planner_choices) == {"horizon_s", "samples_per_segment"}
+    out = summarize(run_closed_loop(s))
+    assert out["planner_choices"]["horizon_s"]["value"] == 30.0
+    assert out["coverage"] >= 0.98 and out["overlap"] <= 0.05
