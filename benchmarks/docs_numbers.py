@@ -4,9 +4,8 @@
     python benchmarks/docs_numbers.py --check            # exit 1 if docs/numbers.md is out of date
     python benchmarks/docs_numbers.py --results DIR --out FILE
 
-The page is a pure function of the results directory (no dates, no clocks, no machine names), so
-tests/test_docs.py can regenerate it and compare: a figure in the docs cannot drift from its JSON. A
-results file that is missing is left out; one this script does not know is listed at the end, unrendered.
+A pure function of the results directory (no dates, clocks or machine names): tests/test_docs.py
+regenerates and compares it. A missing results file is left out; an unknown one is listed, unrendered.
 """
 
 from __future__ import annotations
@@ -146,18 +145,18 @@ def overlap(res: dict[str, Any]) -> list[str]:
 
 
 def families(d: dict[str, Any]) -> list[str]:
-    rows = []
-    for fam, s in d["families"].items():
-        runs = [r for r in d["runs"] if r["family"] == fam]
-        wind = max(r["wind_m_s"] for r in runs)
-        rows.append([fam, count([r["n_uav"] for r in runs]), count([r["n_targets"] for r in runs]), f1(wind),
-                     str(s["n"]),
-                     f3(s["coverage_median"]), f3(s["coverage_p10"]), f3(s["overlap_median"]),
-                     str(s["failed_solves"])])
+    runs = {fam: [r for r in d["runs"] if r["family"] == fam] for fam in d["families"]}
+    rows = [[fam, count([r["n_uav"] for r in runs[fam]]), count([r["n_targets"] for r in runs[fam]]),
+             f1(max(r["wind_m_s"] for r in runs[fam])), str(s["n"]),
+             *(f3(s[k]) for k in ("coverage_median", "coverage_p10", "overlap_median")), str(s["failed_solves"])]
+            for fam, s in d["families"].items()]
     lo, hi = d["seeds"]
-    return ["## Scenario families", "", f"`python benchmarks/families.py --json F`: seeded random scenarios, "
-            f"seeds {lo}–{hi} per family, {d['duration_s']:.0f} s missions, per-target coverage; planner "
-            f"overrides: {d['planner_overrides'] or 'none'}. Wall time {d['elapsed_s'] / 60:.1f} min.", "",
+    what = (("what a user gets", " --defaults", "no `[planner]` table: every setting chosen from the scenario")
+            if d.get("defaults") else ("as the README recommended", "", "4 samples per team, 30 s in wind"))
+    return [f"## Scenario families: {what[0]}", "", f"`python benchmarks/families.py{what[1]} --json F`: seeded "
+            f"random scenarios, seeds {lo}–{hi} per family, {d['duration_s']:.0f} s missions, per-target coverage; "
+            f"{what[2]}; planner overrides: {d['planner_overrides'] or 'none'}. Wall time "
+            f"{d['elapsed_s'] / 60:.1f} min.", "",
             *table(["family", "UAVs", "targets", "wind up to m/s", "runs", "coverage median", "p10",
                     "overlap median", "failed solves"], rows)]
 
@@ -242,8 +241,9 @@ def cold_start(d: dict[str, Any]) -> list[str]:
 
 SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("solve.json", solve), ("compile_flags.json", compile_flags), ("mesh.json", mesh), ("scale.json", scale),
-    ("families.json", families), ("handover.json", handover), ("fidelity.json", fidelity),
-    ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood), ("cold_start.json", cold_start),
+    ("families_defaults.json", families), ("families.json", families), ("handover.json", handover),
+    ("fidelity.json", fidelity), ("field.json", field), ("case3_study.json", case3_study), ("flood.json", flood),
+    ("cold_start.json", cold_start),
 ]
 SECTIONS += runpy.run_path(str(ROOT / "benchmarks" / "numbers_camera.py"))["CAMERA_SECTIONS"]  # F, G, search
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [

@@ -21,6 +21,7 @@ from cloverleaf.kernel.config import Fence, PlannerConfig, Weights
 from cloverleaf.kernel.detection_model import Cue, DetectionSettings
 from cloverleaf.kernel.file_limits import MAX_DEPTH, SCENARIO_MAX_BYTES, check_depth, read_limited
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
+from cloverleaf.kernel.planner_choice import Choice, choose, target_velocities
 from cloverleaf.kernel.scenario_tables import (
     camera_table,
     cue_table,
@@ -29,6 +30,7 @@ from cloverleaf.kernel.scenario_tables import (
     filter_table,
     limits_table,
     motion_table,
+    portable,
     surrogate_table,
     weights_table,
 )
@@ -82,6 +84,7 @@ class PlannerSettings:
     samples_per_segment: int = 2
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
+    explicit: frozenset[str] = frozenset()  # the keys the file gives (the rest are chosen or defaults)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,6 +105,8 @@ class Scenario:
     filter: FilterSettings = field(default_factory=FilterSettings)
     detection: DetectionSettings = field(default_factory=DetectionSettings)  # each aircraft's simulated detector
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)  # the file as parsed, for run records
+    # the planner settings the file left unset and `kernel.planner_choice` chose, with why
+    planner_choices: dict[str, Choice] = field(default_factory=dict, compare=False)
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:
@@ -200,10 +205,9 @@ def _planner(t: Table, schemes: Sequence[str] | None) -> PlannerSettings:
         samples_per_segment=t.integer("samples_per_segment", d.samples_per_segment, 2, 16),
         weights=weights_table(t.table("weights")),
         surrogate=surrogate_table(t.table("surrogate")),
+        explicit=frozenset(k for k in t.data if k not in ("weights", "surrogate")),
     )
     t.done()
-    if p.replan_s >= p.horizon_s:
-        raise t.error("replan_s", f"must be shorter than horizon_s ({p.horizon_s:g})")
     if p.samples_per_segment % 2:
         raise t.error("samples_per_segment", f"must be even (Simpson's rule), got {p.samples_per_segment}")
     return p
@@ -243,6 +247,11 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
     estimation = filter_table(top.table("estimation"))
     detection = detection_table(top.table("detection"))
     top.done()
+    choices = choose(planner.explicit, wind_ne, [v.limits.speed_min_m_s for v in vehicles], len(vehicles),
+                     target_velocities(targets))
+    planner = replace(planner, **{k: c.value for k, c in choices.items()})  # type: ignore[arg-type]
+    if planner.replan_s >= planner.horizon_s:
+        raise ScenarioError(f"{source}: planner.replan_s: must be shorter than horizon_s ({planner.horizon_s:g})")
     for kind, items in (("vehicles", vehicles), ("targets", targets)):
         ids = [i.id for i in items]
         dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -263,20 +272,10 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", schemes: Se
         fence=fence,
         filter=estimation,
         detection=detection,
-        raw=_portable(data, Path(source).parent),
+        raw=portable(data, Path(source).parent),
+        planner_choices=choices,
         **home_vals,
     )
-
-
-def _portable(data: dict[str, Any], base: Path) -> dict[str, Any]:
-    """The file as parsed, with track files made absolute: a run record carries it, and
-    must load again wherever the record is."""
-    targets = data.get("targets")
-    if not isinstance(targets, list) or not any(isinstance(t, dict) and "track_file" in t for t in targets):
-        return data
-    fixed = [{**t, "track_file": str((base / t["track_file"]).resolve())} if isinstance(t, dict) and
-             isinstance(t.get("track_file"), str) else t for t in targets]
-    return {**data, "targets": fixed}
 
 
 def load_scenario(path: str | Path, schemes: Sequence[str] | None = None) -> Scenario:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 from cloverleaf.kernel.config import Fence, Weights
@@ -148,3 +149,14 @@ def motion_table(t: Table, spec: Any, duration_s: float) -> TrackPath | None:
             raise t.error("turn_rate_deg_s", "a turning target needs a velocity (vel_north_m_s, vel_east_m_s)")
         return constant_turn(n0, e0, vn, ve, math.radians(turn), duration_s)
     return None
+
+
+def portable(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    """The file as parsed, with track files made absolute: a run record carries it, and
+    must load again wherever the record is."""
+    targets = data.get("targets")
+    if not isinstance(targets, list) or not any(isinstance(t, dict) and "track_file" in t for t in targets):
+        return data
+    fixed = [{**t, "track_file": str((base / t["track_file"]).resolve())} if isinstance(t, dict) and
+             isinstance(t.get("track_file"), str) else t for t in targets]
+    return {**data, "targets": fixed}
