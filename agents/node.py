@@ -27,7 +27,7 @@ from cloverleaf.agents.link import VehicleLink
 from cloverleaf.agents.peers import PeerBook
 from cloverleaf.agents.pilot import PilotWatch
 from cloverleaf.agents.runtime import PlanningAgent, loiter_plan
-from cloverleaf.agents.targets import TargetBook
+from cloverleaf.agents.targets import Covariances, Estimates, TargetBook
 from cloverleaf.agents.watch import TargetWatch
 from cloverleaf.coordinator import Scheme, make_scheme
 from cloverleaf.coordinator.assignment import TargetAssigner
@@ -81,7 +81,7 @@ class AgentNode:
         self.finished = False
         self.own_plans: dict[tuple[int, int], Plan] = {}
         self._last_plan_bytes: bytes | None = None
-        self._estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()
+        self._estimates: tuple[Estimates, Covariances] = ((), ())
         self._last_plan: Plan | None = None  # the plan last published: what this aircraft flies
         # several targets: who watches which (coordinator.assignment), once per cycle
         self.watch = TargetWatch(cfg.vehicle_id, cfg.targets, assigner, self.log) \
@@ -193,8 +193,9 @@ class AgentNode:
         self.transport.publish(self.keys.status(self.cfg.vehicle_id), encode(msg))
 
     def publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None:
+        est, cov = self._estimates
         msg = PlanMsg.from_plan(plan, sender=self.cfg.vehicle_id, seq=self._next_seq(), cycle=cycle, round=round_,
-                                fallback=fallback, sent_unix_s=time.time(), estimates=self._estimates)
+                                fallback=fallback, sent_unix_s=time.time(), estimates=est, estimate_cov=cov)
         data = encode(msg)
         self._last_plan_bytes = data
         self._last_plan = plan
@@ -206,7 +207,7 @@ class AgentNode:
         near = abs(self.state.t_s - t0_s) <= self.cfg.state_tolerance_s
         state = self.state.at(t0_s) if near else self.state
         tracks = self.targets.tracks(t0_s)
-        self._estimates = self.targets.estimates(t0_s)  # published with the plan, for viewers
+        self._estimates = self.targets.estimates(t0_s), self.targets.covariances(t0_s)  # with the plan, for viewers
         pull = self._pull(t0_s, tracks, cycle)
         if self.cfg.search is not None:  # camera detections: this aircraft's search aims while searching
             tracks = self.targets.plan_tracks(t0_s, self.cfg.position, len(self.cfg.team), (state.x[0], state.x[1]))
@@ -241,8 +242,7 @@ class AgentNode:
         return self.watch.pull(t0_s, tracks, cycle, flown, [self.cfg.vehicle_id, *sorted(self.peers.alive)])
 
     def have_inputs(self, t_s: float) -> bool:
-        """A state for the tick (stamped within the tolerance: telemetry is stamped when it
-        is sent) and an estimate of every target."""
+        """A state for the tick (stamped within the tolerance: telemetry is stamped when sent), all estimates."""
         near = self.state is not None and abs(self.state.t_s - t_s) <= self.cfg.state_tolerance_s
         return near and self.targets.ready()
 

@@ -17,6 +17,9 @@ from cloverleaf.kernel.target_filter import FilterSettings, Fix, TargetFilter
 
 log = logging.getLogger(__name__)
 
+Estimates = tuple[tuple[str, tuple[float, float, float, float]], ...]  # id -> (N, E, vN, vE)
+Covariances = tuple[tuple[str, tuple[float, float, float]], ...]  # id -> (P_NN, P_NE, P_EE), m^2
+
 
 class TargetBook:
     def __init__(self, vehicle_id: str, targets: Sequence[str], settings: FilterSettings, event_log: EventLog,
@@ -117,7 +120,7 @@ class TargetBook:
         self.settle()
         return [self.filters[t].track(t_s) for t in self.ids if self.filters[t].ready()]
 
-    def estimates(self, t_s: float) -> tuple[tuple[str, tuple[float, float, float, float]], ...]:
+    def estimates(self, t_s: float) -> Estimates:
         """Every ready target's estimate at t_s by id: (N, E, vN, vE)."""
         self.settle()
         out = []
@@ -126,6 +129,16 @@ class TargetBook:
                 tr = self.filters[t].track(t_s)
                 n, e = tr.position_at(t_s)
                 out.append((t, (float(n), float(e), float(tr.vel_ne_m_s[0]), float(tr.vel_ne_m_s[1]))))
+        return tuple(out)
+
+    def covariances(self, t_s: float) -> Covariances:
+        """Every ready target's position covariance at t_s by id (a viewer draws its ellipse)."""
+        self.settle()
+        out = []
+        for t in self.ids:
+            if self.filters[t].ready():
+                _, P = self.filters[t].position_cov(t_s)
+                out.append((t, (float(P[0, 0]), float(P[0, 1]), float(P[1, 1]))))
         return tuple(out)
 
     def note(self) -> str:

@@ -18,6 +18,7 @@ Channels (frame `home`: x east, y north, z up, metres from the scenario's home):
                                                   unless noise is configured)
   /<target>/pose         foxglove.PoseInFrame     the same, in the 3-D scene
   /<target>/estimate/<vehicle>  foxglove.LocationFix  each agent's estimate its plan was made on
+  /<target>/ellipse/<vehicle>   foxglove.SceneUpdate  ... and its 2-sigma ellipse on the ground
   /view/in_view          JSON                     who sees each target now (exact J_tiv < 1)
   /view/membership       JSON                     agents joining and leaving
 """
@@ -35,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.kernel.ellipse import sigma_ellipse
 from cloverleaf.kernel.extras import missing_extra
 from cloverleaf.kernel.geodesy import ned_to_geodetic
 from cloverleaf.kernel.models import PSI, footprint_ne, target_in_view_cost
@@ -111,6 +113,7 @@ class LiveView:
             ch[f"/{t.id}/pose"] = PoseInFrameChannel(f"/{t.id}/pose")
             for v in scenario.vehicles:  # what each agent believes (the estimate its plan was made on)
                 ch[f"/{t.id}/estimate/{v.id}"] = LocationFixChannel(f"/{t.id}/estimate/{v.id}")
+                ch[f"/{t.id}/ellipse/{v.id}"] = SceneUpdateChannel(f"/{t.id}/ellipse/{v.id}")
         ch["/view/in_view"] = foxglove.Channel("/view/in_view", message_encoding="json")
         ch["/view/membership"] = foxglove.Channel("/view/membership", message_encoding="json")
         self.channels = ch
@@ -191,11 +194,15 @@ class LiveView:
         geo = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"vehicle": vid, **meta},
                "geometry": {"type": "LineString", "coordinates": [list(reversed(self._ll(n, e))) for n, e, _ in pts]}}]}
         self._log(f"/{vid}/map", self.fg.messages.GeoJson(geojson=json.dumps(geo)), ns)
+        covs = dict(msg.estimate_cov)
         for tid, (n, e, _vn, _ve) in msg.estimates:
             lat, lon = self._ll(n, e)
             est = self.fg.messages.LocationFix(timestamp=ts, frame_id=FRAME, latitude=lat, longitude=lon,
                                                altitude=self.scenario.home_alt_m)
             self._log(f"/{tid}/estimate/{vid}", est, ns)
+            if tid in covs:  # an agent before the covariance was on the mesh sends none
+                ring = [(pn, pe, 0.0) for pn, pe in sigma_ellipse((n, e), covs[tid])]
+                self._log(f"/{tid}/ellipse/{vid}", self._line(f"{tid}-{vid}", "ellipse", ring, True, ts, meta), ns)
 
     def on_target(self, msg: TargetMsg) -> None:
         self.fixes[msg.target] = msg

@@ -182,6 +182,18 @@ def _estimates(name: str, v: Any) -> tuple[tuple[str, tuple[float, float, float,
     return tuple(out)
 
 
+def _estimate_cov(name: str, v: Any) -> tuple[tuple[str, tuple[float, float, float]], ...]:
+    if not isinstance(v, list) or len(v) > 64:
+        raise ProtocolError(f"field {name!r} must be a list of at most 64 [target, [P_NN, P_NE, P_EE]]")
+    out = []
+    for e in v:
+        if not isinstance(e, list) or len(e) != 2:
+            raise ProtocolError(f"field {name!r}: each entry is [target, [P_NN, P_NE, P_EE]]")
+        a = _array(name, e[1], (3,))
+        out.append((_ident(name, e[0]), (float(a[0]), float(a[1]), float(a[2]))))
+    return tuple(out)
+
+
 def _refused(name: str, v: Any) -> tuple[tuple[str, int], ...]:
     if not isinstance(v, list) or len(v) > 64:
         raise ProtocolError(f"field {name!r} must be a list of at most 64 [reason, count]")
@@ -197,7 +209,8 @@ HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 # Fields added after version 1 was first published: absent in old messages, so optional.
 OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int,
                                                      "refused": _refused, "commands": _refused},
-                                          "plan": {"sent_unix_s": _float, "estimates": _estimates},
+                                          "plan": {"sent_unix_s": _float, "estimates": _estimates,
+                                                   "estimate_cov": _estimate_cov},
                                           "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
 
 

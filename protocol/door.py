@@ -182,7 +182,19 @@ class Door:
             return "altitude beyond the mission's"
         if msg.cycle > b.duration_s / b.replan_s + 1 or msg.round > 1000:
             return "cycle beyond the mission's"
-        return self._wind(msg.wind_ne_m_s)
+        return self._wind(msg.wind_ne_m_s) or self._covariances(msg.estimate_cov)
+
+    def _covariances(self, covs: tuple[tuple[str, tuple[float, float, float]], ...]) -> str | None:
+        """An estimate's covariance is of a target of the mission, a covariance (symmetric,
+        positive semi-definite), and no wider than the mission's reach."""
+        for tid, (nn, ne, ee) in covs:
+            if tid not in self.bounds.targets:
+                return "estimate of a target not in the mission"
+            if nn < 0 or ee < 0 or ne * ne > nn * ee * (1 + 1e-9) + 1e-12:
+                return "estimate covariance not a covariance"
+            if max(nn, ee) > self.bounds.radius_m ** 2:
+                return "uncertainty larger than the mission"
+        return None
 
     def _tick(self, msg: TickMsg) -> str | None:
         b = self.bounds

@@ -37,6 +37,8 @@ class PlanMsg:
     sent_unix_s: float = 0.0  # the sender's wall clock when it published (0: not stamped)
     # the sender's target estimates this plan was made against, at its start: id -> (N, E, vN, vE)
     estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()
+    # ... and their position covariances at the same time: id -> (P_NN, P_NE, P_EE) in m^2 (viewers' ellipses)
+    estimate_cov: tuple[tuple[str, tuple[float, float, float]], ...] = ()
 
     def to_plan(self) -> Plan:
         return Plan(self.t_nodes_s, self.states, self.controls, self.wind_ne_m_s, self.alt_m,
@@ -45,13 +47,14 @@ class PlanMsg:
     @staticmethod
     def from_plan(plan: Plan, *, sender: str, seq: int, cycle: int, round: int, fallback: bool = False,
                   sent_unix_s: float = 0.0,
-                  estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()) -> PlanMsg:
+                  estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = (),
+                  estimate_cov: tuple[tuple[str, tuple[float, float, float]], ...] = ()) -> PlanMsg:
         return PlanMsg(sender=sender, seq=seq, t_s=plan.start_s, cycle=cycle, round=round,
                        t_nodes_s=np.asarray(plan.t_s, dtype=float), states=np.asarray(plan.states, dtype=float),
                        controls=np.asarray(plan.controls, dtype=float),
                        wind_ne_m_s=(float(plan.wind_ne_m_s[0]), float(plan.wind_ne_m_s[1])), alt_m=float(plan.alt_m),
                        camera=plan.camera.pack(), fallback=fallback,
-                       sent_unix_s=sent_unix_s, estimates=estimates)
+                       sent_unix_s=sent_unix_s, estimates=estimates, estimate_cov=estimate_cov)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -81,6 +81,19 @@ def test_finite_nonsense_is_refused(bounds):
     assert refused(bounds, dataclasses.replace(s["plan"], sender="uav9")) == "plan from a vehicle not in the team"
 
 
+def test_an_estimate_covariance_must_be_one_of_the_missions_targets(bounds):
+    plan = samples()["plan"]
+
+    def cov(*entries):
+        return refused(bounds, dataclasses.replace(plan, estimate_cov=entries))
+
+    assert cov(("tgt1", (400.0, -30.0, 225.0)), ("tgt1", (0.0, 0.0, 0.0))) is None  # a point estimate is one
+    assert cov(("tgt1", (-1.0, 0.0, 4.0))) == "estimate covariance not a covariance"
+    assert cov(("tgt1", (1.0, 5.0, 1.0))) == "estimate covariance not a covariance"  # |rho| > 1
+    assert cov(("tgt1", (1e300, 0.0, 1.0))) == "uncertainty larger than the mission"
+    assert cov(("tgt9", (1.0, 0.0, 1.0))) == "estimate of a target not in the mission"
+
+
 def test_only_the_simulator_ends_the_mission_and_only_at_its_end(bounds):
     tick = samples()["tick"]
     assert refused(bounds, dataclasses.replace(tick, t_s=0.0, cycle=0, final=True), now=0.0) == \

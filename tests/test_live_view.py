@@ -10,6 +10,7 @@ independent of the server's implementation. The map exports are checked with the
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import struct
 import subprocess
@@ -94,6 +95,7 @@ def test_launch_view_serves_foxglove_and_records_mcap(scenario_dir, tmp_path):
         assert counts.get(f"/{vid}/footprint", 0) >= 40
     assert counts.get("/tgt1/fix", 0) > 0 and counts.get("/view/in_view", 0) > 0
     assert counts.get("/tgt1/estimate/uav1", 0) >= 40 and counts.get("/tgt1/estimate/uav2", 0) >= 40
+    assert counts.get("/tgt1/ellipse/uav1", 0) >= 40 and counts.get("/tgt1/ellipse/uav2", 0) >= 40
 
     # the mission is the same with the viewer as without (lockstep: identical)
     plain = tmp_path / "plain.json"
@@ -185,3 +187,34 @@ def test_a_malformed_mesh_message_is_counted_and_dropped(scenario_dir):
         assert view.malformed == 1 and sum(view.counts.values()) == 0
     finally:
         view.close()
+
+
+def test_the_view_draws_each_agents_two_sigma_ellipse(scenario_dir, tmp_path):
+    from _messages import samples
+    from mcap.reader import make_reader
+
+    from cloverleaf.kernel.ellipse import sigma_ellipse
+    from cloverleaf.kernel.scenario import load_scenario
+    from cloverleaf.live_view import LiveView, ViewConfig
+    from cloverleaf.protocol.codec import encode
+    from cloverleaf.protocol.transport import MemoryBus, MemoryTransport
+
+    P = (400.0, 120.0, 100.0)
+    pts = np.array(sigma_ellipse((10.0, -5.0), P)) - (10.0, -5.0)
+    m = np.einsum("ij,jk,ik->i", pts, np.linalg.inv([[P[0], P[1]], [P[1], P[2]]]), pts)
+    assert np.allclose(m, 4.0)  # every point 2 sigma out
+    assert len(sigma_ellipse((0.0, 0.0), (1.0, 2.0, 1.0))) == 36  # not a covariance: drawn, clipped, no crash
+    plan = samples()["plan"]
+    view = LiveView(load_scenario(scenario_dir / "case4.toml"),
+                    ViewConfig(mission="m", port=None, record_mcap=str(tmp_path / "e.mcap")),
+                    MemoryTransport(MemoryBus()))
+    try:
+        with_cov = dataclasses.replace(plan, estimates=(("tgt1", (10.0, -5.0, 0.0, 0.0)),), estimate_cov=(("tgt1", P),))
+        assert view.handle("msg", encode(with_cov)) is True
+        assert view.handle("msg", encode(dataclasses.replace(with_cov, estimate_cov=()))) is True  # an older agent
+    finally:
+        view.close()
+    assert view.counts.get("/tgt1/ellipse/uav1") == 1 and view.counts.get("/tgt1/estimate/uav1") == 2
+    with open(tmp_path / "e.mcap", "rb") as f:
+        topics = [c.topic for _s, c, _m in make_reader(f).iter_messages()]
+    assert topics.count("/tgt1/ellipse/uav1") == 1

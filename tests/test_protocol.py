@@ -52,6 +52,19 @@ def test_a_plan_carries_the_estimates_it_was_made_on():
             decode(msgpack.packb({**raw, "estimates": bad}))
 
 
+def test_a_plan_carries_the_covariances_of_its_estimates():
+    msg = replace(SAMPLES["plan"], estimates=(("tgt1", (10.0, -5.0, 1.5, 0.0)),),
+                  estimate_cov=(("tgt1", (400.0, -30.0, 225.0)),))
+    same(decode(encode(msg)), msg)
+    raw = msgpack.unpackb(encode(msg))
+    del raw["estimate_cov"]  # an agent from before the field: still a plan, with none
+    assert decode(msgpack.packb(raw)).estimate_cov == ()
+    for bad in ([["tgt1", [1.0, 2.0]]], [["bad key", [1.0, 0.0, 1.0]]], "tgt1", [["tgt1", [float("inf")] * 3]],
+                [["tgt1", [1.0, 0.0, 1.0]]] * 65):
+        with pytest.raises(ProtocolError, match="estimate_cov"):
+            decode(msgpack.packb({**raw, "estimate_cov": bad}))
+
+
 def test_golden_files_cover_every_type():
     assert {p.stem.split("_", 1)[1] for p in GOLDEN.glob("v1_*.bin")} == set(SAMPLES)
 
