@@ -211,8 +211,9 @@ class AgentNode:
         pull = self._pull(t0_s, tracks, cycle)
         if self.cfg.search is not None:  # camera detections: this aircraft's search aims while searching
             tracks = self.targets.plan_tracks(t0_s, self.cfg.position, len(self.cfg.team), (state.x[0], state.x[1]))
+        fresh = self.targets.handed_over(t0_s)  # a search just handed over to tracking: plan cold too
         try:
-            plan = self.agent.replan(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), peers, pull)
+            plan = self.agent.replan(state.x, t0_s, tracks, np.asarray(state.wind_ne_m_s), peers, pull, fresh)
         except (ValueError, RuntimeError) as exc:  # inputs the planner cannot use: never fatal
             log.error("%s t=%.1f s: cannot plan: %s", self.cfg.vehicle_id, t0_s, exc)
             self.log.write("plan_error", t_s=t0_s, error=str(exc))
@@ -249,8 +250,7 @@ class AgentNode:
     def run(self, max_wall_s: float | None = None) -> None:
         """Serve until the mission's final tick, `stop()`, or `max_wall_s`."""
         start = time.monotonic()
-        fetched = self.fetch_latest_plans(0.5)
-        if fetched:
+        if fetched := self.fetch_latest_plans(0.5):
             log.info("%s: fetched %d peer plan(s) on joining", self.cfg.vehicle_id, fetched)
         self.log.write("start", fetched_plans=fetched, team=list(self.cfg.team))
         self.publish_status("ready")

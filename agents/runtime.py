@@ -45,12 +45,21 @@ class PlanningAgent:
         wind_ne: np.ndarray,
         peer_plans: Sequence[Plan] = (),
         pull: Sequence[float] | None = None,
+        fresh: bool = False,
     ) -> Plan:
         """A plan to fly from t0_s: the new solution, or the last good one if the solve failed.
-        `pull`: the distance pull per target (several targets: towards the assigned one)."""
+        `pull`: the distance pull per target (several targets: towards the assigned one).
+        `fresh`: what the plan is for changed (a search handed over to tracking): the last
+        plan is a guess for the old aim, so a cold start is solved too and the cheaper kept."""
         # after a failed solve, start cold: a warm start from an ever older plan keeps failing
         warm = self.last_good if self.consecutive_failures == 0 else None
         res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=warm, pull=pull, limits=self.limits)
+        if fresh and warm is not None:
+            cold = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=None, pull=pull, limits=self.limits)
+            took = res.solve_time_s + cold.solve_time_s
+            if cold.success and (not res.success or cold.cost < res.cost):
+                res = cold
+            res = replace(res, solve_time_s=took)
         self.last_result = res
         self.stats.replans += 1
         self.stats.solve_times_s.append(res.solve_time_s)

@@ -39,6 +39,7 @@ class TargetBook:
         # mesh may deliver two aircraft's detections out of order, and the filter drops a late one
         self.pending: list[tuple[str, Fix]] = []
         self.arrived: dict[tuple[str, int], float] = {}  # (target, aircraft): when it reached the cue
+        self.handed_over_s: float | None = None  # when a target last went from searched for to tracked
 
     def add(self, target: str, fix: Fix, now_s: float | None = None, ahead_s: float = 1.0) -> bool:
         """Apply a fix; False for a target this mission does not have. A fix stamped more
@@ -78,11 +79,16 @@ class TargetBook:
             hunt = searching(f, t_s, self.search)
             if hunt != (tid in self.searching):
                 (self.searching.add if hunt else self.searching.discard)(tid)
+                self.handed_over_s = None if hunt else t_s
                 log.info("%s t=%.1f s: target %s: %s", self.vehicle_id, t_s, tid, "searching" if hunt else "tracking")
                 self.log.write("target_search" if hunt else "target_track", target=tid, t_s=t_s)
             out.append(search_aim(f, t_s, index, n_aircraft, self.search, self._arrival(tid, index, t_s, own_ne))
                        if hunt else f.track(t_s, False))
         return out
+
+    def handed_over(self, t_s: float) -> bool:
+        """Did a target go from searched for to tracked at t_s (the plan's aim jumped)?"""
+        return self.handed_over_s is not None and abs(self.handed_over_s - t_s) < 1e-9
 
     def ready(self) -> bool:
         return all(f.ready() for f in self.filters.values())

@@ -19,7 +19,7 @@ from cloverleaf.coordinator.assignment import pull_weights, team_assigner
 from cloverleaf.kernel.eventlog import EventLog
 from cloverleaf.kernel.plan import Plan, TargetTrack
 from cloverleaf.kernel.scenario import Scenario
-from cloverleaf.kernel.search import SearchSettings, camera_filter, target_starts
+from cloverleaf.kernel.search import SearchSettings, camera_filter, target_starts, team_search
 from cloverleaf.kernel.stats import SolveStats
 from cloverleaf.sim.clock import Lockstep
 from cloverleaf.sim.fleet import DirectFleet, FleetOptions
@@ -70,7 +70,8 @@ class InProcessTeam:
         # is every agent's (over the mesh each agent keeps its own, fed the same detections)
         self.cameras = cameras
         self.book = TargetBook("team", [t.id for t in scenario.targets], camera_filter(scenario.filter),
-                               EventLog(None, "team"), target_starts(scenario), search or SearchSettings()) \
+                               EventLog(None, "team"), target_starts(scenario),
+                               team_search(search or SearchSettings(), scenario)) \
             if cameras is not None else None
 
     def _tracks(self, t0: float) -> tuple[list[TargetTrack], dict[str, list[TargetTrack]]]:
@@ -97,8 +98,12 @@ class InProcessTeam:
         assigned = self.assigner.update(t0, self.plans, tracks) if self.assigner is not None else {}
         pulls = {aid: pull_weights(assigned[aid], self.n_targets) for aid in assigned}
 
+        # a search just handed over to tracking: the last plans were for the search aims
+        fresh = {"fresh": True} if self.book is not None and self.book.handed_over(t0) else {}
+
         def solve(aid: str, peers: Sequence[Plan]) -> Plan:
-            return self.agents[aid].replan(world.state(aid), t0, own[aid], world.wind_ne, peers, pulls.get(aid))
+            return self.agents[aid].replan(world.state(aid), t0, own[aid], world.wind_ne, peers, pulls.get(aid),
+                                           **fresh)
 
         if self.central is not None:
             self.plans = self.central.replan({aid: world.state(aid) for aid in self.order}, t0, tracks, world.wind_ne)

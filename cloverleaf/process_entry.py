@@ -169,7 +169,7 @@ def run_agent(s: AgentSettings) -> int:
     from cloverleaf.agents.config import MISSION_START_NEEDED, AgentConfig
     from cloverleaf.agents.link import LinkContext
     from cloverleaf.coordinator.assignment import team_assigner
-    from cloverleaf.kernel.search import SearchSettings, camera_filter, target_starts
+    from cloverleaf.kernel.search import SearchSettings, camera_filter, target_starts, team_search
     from cloverleaf.processes import serve_agent
     from cloverleaf.protocol.door import Bounds
     from cloverleaf.protocol.keys import Keys
@@ -206,7 +206,7 @@ def run_agent(s: AgentSettings) -> int:
                       targets=tuple(t.id for t in scenario.targets),
                       estimation=camera_filter(scenario.filter) if camera else scenario.filter,
                       target_starts=target_starts(scenario) if camera else (),
-                      search=SearchSettings() if camera else None,
+                      search=team_search(SearchSettings(), scenario) if camera else None,
                       bounds=Bounds.for_scenario(scenario),
                       sim_gone_timeout_s=s.sim_gone_s)
     return serve_agent(cfg, mesh, "mavlink" if s.mavlink else "mesh", link_ctx, team_assigner(scenario))

@@ -38,8 +38,25 @@ class SearchSettings:
     # "cloverleaf": the sweeps below; "expanding_square": the standard pattern instead, for a
     # cued target never seen (benchmarks/search.py): legs 1, 1, 2, 2, 3, 3, ... spacings long,
     # turning right, flown by the aim at `square_speed_m_s`, aircraft i's rotated 360/n i degrees
+    # "split_square": one expanding square shared by the team (`split_square_point`)
     pattern: str = "cloverleaf"
+    # each aircraft's own spiral spacing, in team order (its footprint across, `team_search`);
+    # () or a team of another size: `spacing_m` for every aircraft
+    spacings_m: tuple[float, ...] = ()
     square_speed_m_s: float = 20.0
+    square_on_arrival: bool = False  # start each aircraft's square when it reaches the cue (else at the cue's time)
+
+
+SPACING_ALT_M = 91.44  # `spacing_m` is one footprint across at 300 ft; it scales with height
+
+
+def team_search(s: SearchSettings, scenario: Scenario) -> SearchSettings:
+    """The settings for this team: unless given, each aircraft's spiral spacing is its own
+    footprint across (`spacing_m` scaled from 300 ft to its height: a camera twice as high
+    sees a strip twice as wide, so its arm may be twice as far from its neighbours')."""
+    if s.spacings_m:
+        return s
+    return replace(s, spacings_m=tuple(s.spacing_m * v.alt_m / SPACING_ALT_M for v in scenario.vehicles))
 
 
 DEFAULT_GATE_SIGMA = 5.0  # camera detections are gated (false alarms); fixes from the truth never are
@@ -85,12 +102,23 @@ def start_filter(f: TargetFilter, st: TargetStart) -> None:
                      sigma_m=HANDOVER_SIGMA_M, vel_sigma_m_s=HANDOVER_VEL_SIGMA_M_S))
 
 
+def spiral_arm(index: int, n: int, s: SearchSettings) -> tuple[float, float]:
+    """(k, phase) of aircraft `index` of `n`'s arm, rho = k (angle - phase): the arms' rings
+    are the sum of the spacings apart, each arm phased so that neighbours lie the mean of
+    their two spacings apart (equal spacings: phased evenly, one spacing apart)."""
+    n = max(n, 1)
+    w = s.spacings_m if len(s.spacings_m) == n else (s.spacing_m,) * n
+    total = sum(w)
+    centre = sum(w[:index]) + (w[index] - w[0]) / 2.0  # arm 0 at phase 0
+    return total / (2.0 * math.pi), 2.0 * math.pi * centre / total
+
+
 def spiral_point(tau_s: float, phase_rad: float, s: SearchSettings, radius_m: float,
-                 arms: int = 1) -> tuple[float, float]:
+                 arms: int = 1, k_m: float | None = None) -> tuple[float, float]:
     """The aim's offset (N, E) from the centre tau_s into the sweep; rings restart past radius_m.
     With `arms` aircraft phased evenly each arm's rings are `arms` spacings apart, so the arms
-    interleave one spacing apart."""
-    k = s.spacing_m * max(arms, 1) / (2.0 * math.pi)  # rho = k theta
+    interleave one spacing apart (`k_m`: the arm's own rho = k theta, `spiral_arm`)."""
+    k = s.spacing_m * max(arms, 1) / (2.0 * math.pi) if k_m is None else k_m  # rho = k theta
     arc = s.aim_speed_m_s * max(tau_s, 0.0)
     full = radius_m ** 2 / (2.0 * k) if radius_m > 0 else 0.0  # arc length to reach radius_m (approx.)
     if full > 0:
@@ -125,6 +153,17 @@ def expanding_square_point(tau_s: float, index: int, n: int, s: SearchSettings) 
             return float(pos[0]), float(pos[1])
         heading += math.pi / 2.0  # turn right
         k += 1
+
+
+def split_square_point(tau_s: float, index: int, n: int, s: SearchSettings) -> tuple[float, float]:
+    """The team's expanding square, split: aircraft `index` of `n` flies the square of n
+    spacings, all turned alike, its datum moved `index` spacings north and east, so the n
+    squares' tracks interleave one spacing apart (n squares of one spacing, each turned
+    360/n degrees, fly the same tracks: a 180-degree turn maps the square's tracks onto
+    themselves)."""
+    wide = replace(s, spacing_m=s.spacing_m * max(n, 1))
+    n_m, e_m = expanding_square_point(tau_s, 0, 1, wide)
+    return n_m + index * s.spacing_m, e_m + index * s.spacing_m
 
 
 def _speed_bound(f: TargetFilter, s: SearchSettings) -> float:
@@ -178,7 +217,6 @@ def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: Sear
     RING_FRACTION of the reach, starting where it was heading. A cued target never seen is
     anywhere in the disc: the aims spiral out over it, from `sweep_from_s` (when this
     aircraft reached the cue: before, its aim is the centre)."""
-    phase = 2.0 * math.pi * index / max(n_aircraft, 1)
     if f.last_fix_s is not None and f.x is not None:
         _, reach, since = search_region(f, t_s, s)
         base = f.x[:2]
@@ -189,14 +227,17 @@ def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: Sear
         later = min(RING_FRACTION * (reach + _speed_bound(f, s)), s.max_radius_m)
         a = np.asarray(ring_point(t_s - since, index, n_aircraft, heading, span, radius, s))
         b = np.asarray(ring_point(t_s + 1.0 - since, index, n_aircraft, heading, span, later, s))
-    elif s.pattern == "expanding_square" and f.cue is not None:
+    elif s.pattern in ("expanding_square", "split_square") and f.cue is not None:
         base, since = np.asarray(f.cue[:2]), f.cue[4]
-        a = np.asarray(expanding_square_point(t_s - since, index, n_aircraft, s))
-        b = np.asarray(expanding_square_point(t_s - since + 1.0, index, n_aircraft, s))
+        since = sweep_from_s if s.square_on_arrival and sweep_from_s is not None else since
+        point = expanding_square_point if s.pattern == "expanding_square" else split_square_point
+        a = np.asarray(point(t_s - since, index, n_aircraft, s))
+        b = np.asarray(point(t_s - since + 1.0, index, n_aircraft, s))
     else:
         base, radius, since = search_region(f, t_s, s)
         since = since if sweep_from_s is None else sweep_from_s
-        a = np.asarray(spiral_point(t_s - since, phase, s, radius, n_aircraft))
-        b = np.asarray(spiral_point(t_s - since + 1.0, phase, s, radius, n_aircraft))
+        k, phase = spiral_arm(index, n_aircraft, s)
+        a = np.asarray(spiral_point(t_s - since, phase, s, radius, n_aircraft, k))
+        b = np.asarray(spiral_point(t_s - since + 1.0, phase, s, radius, n_aircraft, k))
     vel = b - a if float(np.hypot(*(b - a))) < 3.0 * s.aim_speed_m_s else np.zeros(2)  # not across a restart
     return TargetTrack((float(base[0] + a[0]), float(base[1] + a[1])), (float(vel[0]), float(vel[1])), t_s)
