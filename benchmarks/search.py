@@ -4,13 +4,19 @@
 
 On family F (a target known only to a 150-400 m cue, `benchmarks/camera_families.py`) the
 team is flown twice per seed, camera detections only, by the same planner:
-- cloverleaf: each aircraft's aim sweeps the cue (`kernel.search`: a spiral out from its
-  centre, the aircraft phased evenly round it);
-- expanding square: each aircraft's aim flies the IAMSAR expanding square from the cue's
-  centre (legs 1, 1, 2, 2, 3, 3, ... track spacings, turning right; IAMSAR Manual Vol. II
-  §5), at 20 m/s, track spacing 60 m (one footprint), aircraft i's square turned 360 i / n
-  degrees; the aircraft follow their aims as the planner follows a target.
-Both drop back to tracking at the first detection. Reported: first detection (median,
+- cloverleaf: each aircraft's aim spirals out from the cue's centre once the aircraft
+  reaches the cue (`kernel.search`), its rings its own footprint across apart (70 m at
+  300 ft, scaled with its height), so whoever arrives first covers the disc on its own;
+  the aircraft are phased evenly round it;
+- expanding square: the standard pattern of IAMSAR Manual Vol. II (§5), unchanged: each
+  aircraft's aim flies it from the cue's centre (the datum) from the start, at 20 m/s,
+  legs 1, 1, 2, 2, 3, 3, ... track spacings (70 m, one footprint at 300 ft) long, turning
+  right. IAMSAR defines one searcher's square; giving aircraft i the square turned
+  360 i / n degrees is this benchmark's choice, and a weak one for two aircraft: a half
+  turn maps the square's track lines onto themselves, so both fly the same lines (phased apart).
+  The aircraft follow their aims as the planner follows a target.
+Both drop back to tracking at the first detection (the planner then solves from a cold start
+as well as from its last plan, and flies the cheaper). Reported: first detection (median,
 and how many seeds found the target at all) and coverage after first sight.
 
 Seeds: reported figures use seeds 0..K-1 (the default); tune on others (--seed-base 1000).

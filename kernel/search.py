@@ -6,10 +6,11 @@ the in-view of its mean: the planner is given the estimate, as with fixes. Once 
 estimate is wider than a footprint (a cue, or a target unseen for `search_after_s`) no
 single point stands for it: the in-view of the mean over-promises and a team circling it
 sees nothing. Then each aircraft's point sweeps the region the target can have reached —
-an Archimedean spiral out from the estimate, ring spacing one footprint, the aircraft
+for a cue, an Archimedean spiral out from its centre, each aircraft's rings its own
+footprint across apart (so the first to arrive covers the disc on its own), the aircraft
 phased evenly around it — so the team's cameras cover the region at the rate the
 aircraft can fly; the first detection shrinks the estimate and the point is the estimate
-again (docs/design.md §12).
+again (docs/design.md §13).
 """
 
 from __future__ import annotations
@@ -38,13 +39,16 @@ class SearchSettings:
     # "cloverleaf": the sweeps below; "expanding_square": the standard pattern instead, for a
     # cued target never seen (benchmarks/search.py): legs 1, 1, 2, 2, 3, 3, ... spacings long,
     # turning right, flown by the aim at `square_speed_m_s`, aircraft i's rotated 360/n i degrees
-    # "split_square": one expanding square shared by the team (`split_square_point`)
     pattern: str = "cloverleaf"
+    square_speed_m_s: float = 20.0
     # each aircraft's own spiral spacing, in team order (its footprint across, `team_search`);
     # () or a team of another size: `spacing_m` for every aircraft
     spacings_m: tuple[float, ...] = ()
-    square_speed_m_s: float = 20.0
-    square_on_arrival: bool = False  # start each aircraft's square when it reaches the cue (else at the cue's time)
+    # False: each aircraft's spiral covers the disc on its own (rings one own spacing apart), the
+    # aircraft phased evenly; True: the arms interleave (rings the sum of the spacings apart), which
+    # covers the disc n times faster once every aircraft sweeps, but while the first to arrive sweeps
+    # alone it leaves (n - 1) / n of each ring to aircraft still on their way
+    interleave: bool = False
 
 
 SPACING_ALT_M = 91.44  # `spacing_m` is one footprint across at 300 ft; it scales with height
@@ -103,12 +107,15 @@ def start_filter(f: TargetFilter, st: TargetStart) -> None:
 
 
 def spiral_arm(index: int, n: int, s: SearchSettings) -> tuple[float, float]:
-    """(k, phase) of aircraft `index` of `n`'s arm, rho = k (angle - phase): the arms' rings
-    are the sum of the spacings apart, each arm phased so that neighbours lie the mean of
-    their two spacings apart (equal spacings: phased evenly, one spacing apart)."""
+    """(k, phase) of aircraft `index` of `n`'s arm, rho = k (angle - phase): its rings one of
+    its own spacings apart, the arms phased evenly; interleaved (`s.interleave`), the rings
+    the sum of the spacings apart, each arm phased so that neighbours lie the mean of their
+    two spacings apart (equal spacings: phased evenly, one spacing apart)."""
     n = max(n, 1)
     w = s.spacings_m if len(s.spacings_m) == n else (s.spacing_m,) * n
     total = sum(w)
+    if not s.interleave:
+        return w[index] / (2.0 * math.pi), 2.0 * math.pi * index / n
     centre = sum(w[:index]) + (w[index] - w[0]) / 2.0  # arm 0 at phase 0
     return total / (2.0 * math.pi), 2.0 * math.pi * centre / total
 
@@ -153,17 +160,6 @@ def expanding_square_point(tau_s: float, index: int, n: int, s: SearchSettings) 
             return float(pos[0]), float(pos[1])
         heading += math.pi / 2.0  # turn right
         k += 1
-
-
-def split_square_point(tau_s: float, index: int, n: int, s: SearchSettings) -> tuple[float, float]:
-    """The team's expanding square, split: aircraft `index` of `n` flies the square of n
-    spacings, all turned alike, its datum moved `index` spacings north and east, so the n
-    squares' tracks interleave one spacing apart (n squares of one spacing, each turned
-    360/n degrees, fly the same tracks: a 180-degree turn maps the square's tracks onto
-    themselves)."""
-    wide = replace(s, spacing_m=s.spacing_m * max(n, 1))
-    n_m, e_m = expanding_square_point(tau_s, 0, 1, wide)
-    return n_m + index * s.spacing_m, e_m + index * s.spacing_m
 
 
 def _speed_bound(f: TargetFilter, s: SearchSettings) -> float:
@@ -227,12 +223,10 @@ def search_aim(f: TargetFilter, t_s: float, index: int, n_aircraft: int, s: Sear
         later = min(RING_FRACTION * (reach + _speed_bound(f, s)), s.max_radius_m)
         a = np.asarray(ring_point(t_s - since, index, n_aircraft, heading, span, radius, s))
         b = np.asarray(ring_point(t_s + 1.0 - since, index, n_aircraft, heading, span, later, s))
-    elif s.pattern in ("expanding_square", "split_square") and f.cue is not None:
+    elif s.pattern == "expanding_square" and f.cue is not None:
         base, since = np.asarray(f.cue[:2]), f.cue[4]
-        since = sweep_from_s if s.square_on_arrival and sweep_from_s is not None else since
-        point = expanding_square_point if s.pattern == "expanding_square" else split_square_point
-        a = np.asarray(point(t_s - since, index, n_aircraft, s))
-        b = np.asarray(point(t_s - since + 1.0, index, n_aircraft, s))
+        a = np.asarray(expanding_square_point(t_s - since, index, n_aircraft, s))
+        b = np.asarray(expanding_square_point(t_s - since + 1.0, index, n_aircraft, s))
     else:
         base, radius, since = search_region(f, t_s, s)
         since = since if sweep_from_s is None else sweep_from_s
