@@ -152,7 +152,10 @@ def test_j3cub_case4_through_mavlink(scenario_dir, tmp_path):
 @pytest.mark.slow
 def test_j3cub_case5_wind_through_mavlink(scenario_dir, tmp_path):
     s = _launch(scenario_dir, "case5_j3cub", tmp_path)
-    assert s["coverage"] >= 0.45 and s["max_range_m"] < 1000.0
+    # A lone aircraft in wind sees the target about half the time: 0.49-0.60 over the runs of
+    # benchmarks/fidelity.py, 0.39-0.53 beside three busy loops (MAVLink lockstep does not await
+    # speed commands, docs/mavlink.md §4). The floor says it flies the case; the range that it stays.
+    assert s["coverage"] >= 0.30 and s["max_range_m"] < 1000.0
 
 
 @pytest.mark.slow

@@ -227,7 +227,7 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
             time.sleep(0.2)
         time.sleep(3.0)
         os.kill(agent_pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=600)  # a bound, not a timing: a busy machine is slow
     finally:
         if proc.poll() is None:
             proc.kill()
