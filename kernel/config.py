@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import Camera, Limits, Packed, Surrogate
 
 
@@ -51,6 +52,7 @@ class PlannerConfig:
     alt_m: float = 91.44
     limits: Limits = field(default_factory=Limits)
     camera: Camera = field(default_factory=Camera)
+    gimbal: Gimbal | None = None  # a pointed camera (kernel.gimbal); None: fixed to the body
     weights: Weights = field(default_factory=Weights)
     surrogate: Surrogate = field(default_factory=Surrogate)
     n_targets: int = 1

@@ -20,6 +20,7 @@ from cloverleaf.kernel.clock import MissionClock, parse_utc
 from cloverleaf.kernel.config import Fence, PlannerConfig, Weights
 from cloverleaf.kernel.detection_model import Cue, DetectionSettings
 from cloverleaf.kernel.file_limits import MAX_DEPTH, SCENARIO_MAX_BYTES, check_depth, read_limited
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
 from cloverleaf.kernel.planner_choice import Choice, choose, target_velocities
 from cloverleaf.kernel.scenario_tables import (
@@ -51,6 +52,7 @@ class VehicleSpec:
     heading_rad: float
     limits: Limits = field(default_factory=Limits)
     camera: Camera = field(default_factory=Camera)
+    gimbal: Gimbal | None = None  # camera.mount = "gimbal": the camera is pointed (kernel.gimbal)
     # what flies it in the simulator: "kinematic" (docs/design.md §2) or "jsbsim:<aircraft>", a 6-DOF
     # JSBSim model under an ArduPlane-like inner loop (sim.truth.jsbsim_airframe)
     airframe: str = "kinematic"
@@ -123,6 +125,7 @@ class Scenario:
             alt_m=v.alt_m,
             limits=v.limits,
             camera=v.camera,
+            gimbal=v.gimbal,
             weights=p.weights,
             surrogate=p.surrogate,
             n_targets=len(self.targets),
@@ -145,7 +148,7 @@ def _vehicle(t: Table) -> VehicleSpec:
     vid = t.name("id")
     alt = t.num("alt_m", 91.44, positive)
     limits = limits_table(t.table("limits"))
-    camera = camera_table(t.table("camera"))
+    camera, gimbal = camera_table(t.table("camera"))
     init = t.table("initial")
     speed_ok = within(limits.speed_min_m_s, limits.speed_max_m_s)
     airframe = t.text("airframe", "kinematic")
@@ -160,6 +163,7 @@ def _vehicle(t: Table) -> VehicleSpec:
         heading_rad=math.radians(init.num("heading_deg", 0.0, within(-360.0, 360.0))),
         limits=limits,
         camera=camera,
+        gimbal=gimbal,
         airframe=airframe,
     )
     init.done()

@@ -9,6 +9,7 @@ from typing import Any
 
 from cloverleaf.kernel.config import Fence, Weights
 from cloverleaf.kernel.detection_model import Cue, DetectionSettings
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import Camera, Limits, Surrogate
 from cloverleaf.kernel.motion import constant_turn, stop_and_go, waypoints
 from cloverleaf.kernel.tables import Table, non_negative, positive, within
@@ -31,12 +32,43 @@ def limits_table(t: Table) -> Limits:
     return lim
 
 
-def camera_table(t: Table) -> Camera:
+MOUNTS = ("fixed", "gimbal")
+_GIMBAL_KEYS = ("tilt_max_deg", "pan_limits_deg", "rate_max_deg_s", "gsd_max_m")
+
+
+def camera_table(t: Table) -> tuple[Camera, Gimbal | None]:
+    """The pinhole camera, and its gimbal when `mount = "gimbal"` (docs/design.md §14)."""
     d = Camera()
+    mount = t.text("mount", "fixed", MOUNTS)
+    if mount == "fixed":
+        given = [k for k in _GIMBAL_KEYS if k in t.data]
+        if given:
+            raise t.error(given[0], 'is a gimbal setting: it needs mount = "gimbal"')
+    elif "pitch_deg" in t.data:
+        raise t.error("pitch_deg", 'is the fixed camera\'s body pitch; a gimbal (mount = "gimbal") is stabilised')
     cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names() if name != "pitch_rad"},
                  pitch_rad=math.radians(t.num("pitch_deg", 0.0, within(-20.0, 20.0))))
+    gimbal = _gimbal(t) if mount == "gimbal" else None
     t.done()
-    return cam
+    return cam, gimbal
+
+
+def _gimbal(t: Table) -> Gimbal:
+    d = Gimbal()
+    t.used.add("pan_limits_deg")
+    pan = t.data.get("pan_limits_deg", [math.degrees(d.pan_min_rad), math.degrees(d.pan_max_rad)])
+    if not (isinstance(pan, list) and len(pan) == 2 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in pan)):
+        raise t.error("pan_limits_deg", f"must be [min_deg, max_deg], two numbers, got {pan!r}")
+    lo, hi = float(pan[0]), float(pan[1])
+    if not -180.0 <= lo < hi <= 180.0:
+        raise t.error("pan_limits_deg", f"must be -180 <= min < max <= 180, got [{lo:g}, {hi:g}]")
+    return Gimbal(
+        tilt_max_rad=math.radians(t.num("tilt_max_deg", math.degrees(d.tilt_max_rad), within(0.0, 90.0))),
+        pan_min_rad=math.radians(lo), pan_max_rad=math.radians(hi),
+        rate_max_rad_s=math.radians(t.num("rate_max_deg_s", math.degrees(d.rate_max_rad_s), within(1.0, 1000.0))),
+        gsd_max_m=t.num("gsd_max_m", d.gsd_max_m, positive),
+    )
 
 
 def weights_table(t: Table) -> Weights:
