@@ -8,11 +8,15 @@ sender's view of a target at any time inside the horizon.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from cloverleaf.kernel.collocation import hermite_eval
+from cloverleaf.kernel.gimbal import Gimbal, aim_choice
+from cloverleaf.kernel.gimbal_surrogate import gimbal_view_surrogate
 from cloverleaf.kernel.models import (
     BANK,
     GRAVITY_M_S2,
@@ -73,6 +77,9 @@ class Plan:
     wind_ne_m_s: tuple[float, float]
     alt_m: float
     camera: Camera = field(default_factory=Camera)
+    gimbal: Gimbal | None = None  # the camera is pointed (kernel.gimbal); None: fixed to the body
+    # the target estimate the gimbal points at, (N, E, vN, vE) at the plan's start (None: none chosen)
+    aim: tuple[float, float, float, float] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t_s)
@@ -111,9 +118,29 @@ class Plan:
         """Smooth J_tiv of this plan's aircraft on `track` at times t_s; 1 outside the plan."""
         t = np.asarray(t_s, dtype=float)
         x, u = self.sample(t)
-        j = target_in_view_surrogate(x, u[BANK], self.alt_m, track.position_at(t), self.camera, sur)
+        if self.gimbal is not None:
+            j = gimbal_view_surrogate(x, self.alt_m, track.position_at(t), self.camera, self.gimbal, sur)
+        else:
+            j = target_in_view_surrogate(x, u[BANK], self.alt_m, track.position_at(t), self.camera, sur)
         inside = (t >= self.start_s - 1e-9) & (t <= self.end_s + 1e-9)
         return np.where(inside, j, 1.0)
+
+    def aim_at(self, t_s: float) -> np.ndarray | None:
+        """Where the gimbal's aim is predicted to be at t_s (constant velocity), None if no aim."""
+        if self.aim is None:
+            return None
+        dt = t_s - self.start_s
+        return np.array([self.aim[0] + self.aim[2] * dt, self.aim[1] + self.aim[3] * dt])
+
+    def aimed(self, x0_ne: Any, t0_s: float, tracks: Sequence[TargetTrack],
+              pull: Sequence[float] | None = None) -> Plan:
+        """This plan with its gimbal's aim: the track the aircraft at `x0_ne` watches at t0_s
+        (`kernel.gimbal.aim_choice`), carried to the plan's start. A fixed camera: unchanged."""
+        if self.gimbal is None or not tracks:
+            return self
+        tr = tracks[aim_choice(x0_ne, [t.position_at(t0_s) for t in tracks], pull)]
+        n, e = tr.position_at(self.start_s)
+        return replace(self, aim=(float(n), float(e), float(tr.vel_ne_m_s[0]), float(tr.vel_ne_m_s[1])))
 
     def guess_for(self, t_nodes_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Warm start on a new grid: this plan where it reaches, held straight beyond it."""

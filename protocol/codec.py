@@ -19,6 +19,7 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import Camera
 from cloverleaf.protocol.messages import AGENT_STATES, Message, PlanMsg, StateMsg, StatusMsg, TargetMsg, TickMsg
 
@@ -131,6 +132,27 @@ def _camera(name: str, v: Any) -> tuple[float, ...]:
     return tuple(float(x) for x in a)
 
 
+def _gimbal(name: str, v: Any) -> tuple[float, ...]:
+    """Gimbal.pack() or empty (a fixed camera); limits a gimbal can have (kernel.scenario_tables)."""
+    a = _array(name, v, (None,))
+    if len(a) == 0:
+        return ()
+    if len(a) != Gimbal.size():
+        raise ProtocolError(f"field {name!r} has {len(a)} numbers, expected 0 or {Gimbal.size()}")
+    g = Gimbal.unpack([float(x) for x in a])
+    if not (0.0 <= g.tilt_max_rad <= math.pi / 2 and -math.pi <= g.pan_min_rad < g.pan_max_rad <= math.pi
+            and g.rate_max_rad_s > 0 and g.gsd_max_m > 0):
+        raise ProtocolError(f"field {name!r} is not a gimbal's limits: {g}")
+    return g.pack()
+
+
+def _aim(name: str, v: Any) -> tuple[float, ...]:
+    a = _array(name, v, (None,))
+    if len(a) not in (0, 4):
+        raise ProtocolError(f"field {name!r} has {len(a)} numbers, expected 0 or 4 (N, E, vN, vE)")
+    return tuple(float(x) for x in a)
+
+
 def _pair(name: str, v: Any) -> tuple[float, float]:
     a = _array(name, v, (2,))
     return float(a[0]), float(a[1])
@@ -210,7 +232,7 @@ HEADER: dict[str, Check] = {"sender": _ident, "seq": _int, "t_s": _float}
 OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loiters": _int, "unconverged": _int,
                                                      "refused": _refused, "commands": _refused},
                                           "plan": {"sent_unix_s": _float, "estimates": _estimates,
-                                                   "estimate_cov": _estimate_cov},
+                                                   "estimate_cov": _estimate_cov, "gimbal": _gimbal, "aim": _aim},
                                           "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
 
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import Camera
 from cloverleaf.kernel.plan import Plan, TargetTrack, VehicleState
 from cloverleaf.kernel.target_filter import Fix
@@ -39,10 +40,15 @@ class PlanMsg:
     estimates: tuple[tuple[str, tuple[float, float, float, float]], ...] = ()
     # ... and their position covariances at the same time: id -> (P_NN, P_NE, P_EE) in m^2 (viewers' ellipses)
     estimate_cov: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+    # a gimballed camera: Gimbal.pack() (empty: fixed), and the estimate it points at,
+    # (N, E, vN, vE) at the plan's start (empty: none)
+    gimbal: tuple[float, ...] = ()
+    aim: tuple[float, ...] = ()
 
     def to_plan(self) -> Plan:
         return Plan(self.t_nodes_s, self.states, self.controls, self.wind_ne_m_s, self.alt_m,
-                    Camera.unpack(self.camera))
+                    Camera.unpack(self.camera), gimbal=Gimbal.unpack(self.gimbal) if self.gimbal else None,
+                    aim=(self.aim[0], self.aim[1], self.aim[2], self.aim[3]) if self.aim else None)
 
     @staticmethod
     def from_plan(plan: Plan, *, sender: str, seq: int, cycle: int, round: int, fallback: bool = False,
@@ -54,7 +60,9 @@ class PlanMsg:
                        controls=np.asarray(plan.controls, dtype=float),
                        wind_ne_m_s=(float(plan.wind_ne_m_s[0]), float(plan.wind_ne_m_s[1])), alt_m=float(plan.alt_m),
                        camera=plan.camera.pack(), fallback=fallback,
-                       sent_unix_s=sent_unix_s, estimates=estimates, estimate_cov=estimate_cov)
+                       sent_unix_s=sent_unix_s, estimates=estimates, estimate_cov=estimate_cov,
+                       gimbal=plan.gimbal.pack() if plan.gimbal is not None else (),
+                       aim=tuple(plan.aim) if plan.aim is not None else ())
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.kernel.stats import SolveStats
@@ -41,6 +43,11 @@ class Mission:
             self.first_plans.setdefault(vid, plan)
         self.fleet.fly(self.plans)
 
+    def aims(self) -> dict[str, np.ndarray | None]:
+        """Where each gimbal points now: the target estimate its agent's flown plan aims at
+        (None: no plan or no aim yet; the world then points at the nearest true target)."""
+        return {vid: p.aim_at(self.world.t_s) for vid, p in self.plans.items()}
+
     def start(self) -> None:
         """The mission starts: its first sample, the fleet's first telemetry, the first fixes."""
         self.recorder.sample(self.plans)
@@ -55,6 +62,7 @@ class Mission:
         waiting, bounded, for the answers), the fixes see the new truth, the recorder samples it."""
         w = self.world
         w.step(self.fleet.controls(w), setpoints=self.fleet.setpoints(w))
+        w.point_gimbals(self.aims(), self.scenario.step_s)
         self.fleet.after_step(w, lockstep)
         if self.fixes is not None:
             self.fixes.update(w)

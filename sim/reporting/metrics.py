@@ -7,14 +7,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from cloverleaf.kernel.attitude_camera import in_view_cost
-from cloverleaf.kernel.models import Camera, target_in_view_cost
+from cloverleaf.kernel.gimbal import Gimbal, pointed_in_view_cost
+from cloverleaf.kernel.models import PSI, Camera, target_in_view_cost
 
 
 @dataclass(frozen=True)
 class Track:
     """One vehicle's sampled truth: times (m,), states (4, m), bank (m,). A flight-model
     vehicle also has its attitude (roll, pitch, yaw: (3, m)) and true height (m,); its
-    camera is then seen through them (kernel.attitude_camera)."""
+    camera is then seen through them (kernel.attitude_camera). A gimballed camera has its
+    gimbal and its angles (tilt, pan: (2, m)); only its yaw and height then matter."""
 
     t_s: np.ndarray
     states: np.ndarray
@@ -23,10 +25,19 @@ class Track:
     camera: Camera
     attitude: np.ndarray | None = None
     height_m: np.ndarray | None = None
+    gimbal: Gimbal | None = None
+    gimbal_rad: np.ndarray | None = None
 
 
 def in_view(track: Track, target_ne: np.ndarray) -> np.ndarray:
-    """Boolean (m,): target (2, m) inside the image at each sample (J_tiv < 1)."""
+    """Boolean (m,): target (2, m) inside the image at each sample (J_tiv < 1); a gimballed
+    camera's from its actual angles, and only within its resolution limit."""
+    if track.gimbal is not None and track.gimbal_rad is not None:
+        yaw = track.attitude[2] if track.attitude is not None else track.states[PSI]
+        height = track.height_m if track.height_m is not None else track.alt_m
+        tilt, pan = track.gimbal_rad
+        return pointed_in_view_cost(track.states[:2], height, yaw, tilt, pan, target_ne, track.camera,
+                                    track.gimbal) < 1.0
     if track.attitude is not None and track.height_m is not None:
         roll, pitch, yaw = track.attitude
         return in_view_cost(track.states[:2], track.height_m, roll, pitch, yaw, target_ne, track.camera) < 1.0

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from cloverleaf.kernel.attitude_camera import footprint_centre_ne
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import BANK, PSI, Camera
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario, parse_scenario
@@ -51,6 +52,8 @@ class Recorder:
         self.bank: dict[str, list[float]] = {vid: [] for vid in world.vehicles}
         self.pose: dict[str, list[tuple[float, float, float, float]]] = {vid: [] for vid in world.flight_models()}
         self.footprint_err: dict[str, list[float]] = {vid: [] for vid in world.vehicles}
+        self.gimbal: dict[str, list[tuple[float, float]]] = {vid: [] for vid, v in world.vehicles.items()
+                                                               if v.spec.gimbal is not None}
         self.tgt: list[np.ndarray] = []
 
     def sample(self, plans: Mapping[str, Plan] | None = None) -> None:
@@ -60,6 +63,8 @@ class Recorder:
             self.bank[vid].append(veh.bank_rad)
             if vid in self.pose:
                 self.pose[vid].append((veh.bank_rad, veh.pitch_rad, veh.yaw_rad, veh.alt_m))
+            if vid in self.gimbal:
+                self.gimbal[vid].append((veh.tilt_rad, veh.pan_rad))
             plan = (plans or {}).get(vid)
             if plan is not None and plan.start_s <= self.world.t_s <= plan.end_s:
                 self.footprint_err[vid].append(footprint_error_m(plan, self.world.t_s, veh))
@@ -71,7 +76,8 @@ class Recorder:
             pose = np.array(self.pose[vid]).T if vid in self.pose else None
             out[vid] = Track(np.array(self.t), np.array(self.x[vid]).T, np.array(self.bank[vid]),
                              veh.spec.alt_m, veh.spec.camera, attitude=None if pose is None else pose[:3],
-                             height_m=None if pose is None else pose[3])
+                             height_m=None if pose is None else pose[3], gimbal=veh.spec.gimbal,
+                             gimbal_rad=np.array(self.gimbal[vid]).T if vid in self.gimbal else None)
         return out
 
     def target_ne(self) -> np.ndarray:
@@ -107,12 +113,13 @@ def footprint_error_m(plan: Plan, t_s: float, veh: VehicleTruth) -> float:
 
 def _plan_dict(p: Plan) -> dict[str, Any]:
     return {"t_s": p.t_s.tolist(), "states": p.states.tolist(), "controls": p.controls.tolist(),
-            "wind_ne_m_s": list(p.wind_ne_m_s), "alt_m": p.alt_m, "camera": list(p.camera.pack())}
+            "wind_ne_m_s": list(p.wind_ne_m_s), "alt_m": p.alt_m, "camera": list(p.camera.pack()),
+            **({} if p.gimbal is None else {"gimbal": list(p.gimbal.pack())})}
 
 
 def _plan_from(d: dict[str, Any]) -> Plan:
     return Plan(np.array(d["t_s"]), np.array(d["states"]), np.array(d["controls"]), tuple(d["wind_ne_m_s"]),
-                d["alt_m"], Camera.unpack(d["camera"]))
+                d["alt_m"], Camera.unpack(d["camera"]), gimbal=Gimbal.unpack(d["gimbal"]) if "gimbal" in d else None)
 
 
 def record_to_dict(rec: RunRecord) -> dict[str, Any]:
@@ -122,7 +129,8 @@ def record_to_dict(rec: RunRecord) -> dict[str, Any]:
         "t_s": rec.t_s.tolist(),
         "tracks": {vid: {"states": tr.states.tolist(), "bank_rad": tr.bank_rad.tolist(),
                          **({} if tr.attitude is None or tr.height_m is None else
-                            {"attitude_rad": tr.attitude.tolist(), "height_m": tr.height_m.tolist()})}
+                            {"attitude_rad": tr.attitude.tolist(), "height_m": tr.height_m.tolist()}),
+                         **({} if tr.gimbal_rad is None else {"gimbal_rad": tr.gimbal_rad.tolist()})}
                    for vid, tr in rec.tracks.items()},
         "target_ne": rec.target_ne.tolist(),
         "first_plans": {vid: _plan_dict(p) for vid, p in rec.first_plans.items()},
@@ -144,7 +152,10 @@ def record_from_dict(d: dict[str, Any], scenario: Scenario) -> RunRecord:
         tr = d["tracks"][v.id]
         pose = ({"attitude": np.array(tr["attitude_rad"]), "height_m": np.array(tr["height_m"])}
                 if "attitude_rad" in tr else {})
-        tracks[v.id] = Track(t, np.array(tr["states"]), np.array(tr["bank_rad"]), v.alt_m, v.camera, **pose)
+        if "gimbal_rad" in tr:
+            pose.update(gimbal_rad=np.array(tr["gimbal_rad"]))
+        tracks[v.id] = Track(t, np.array(tr["states"]), np.array(tr["bank_rad"]), v.alt_m, v.camera, **pose,
+                             gimbal=v.gimbal)
     stats = {vid: SolveStats(**s) for vid, s in d["stats"].items()}
     for v in scenario.vehicles:
         stats.setdefault(v.id, SolveStats())

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.kernel.gimbal import aim_choice, gimbal_aim, gimbal_follow
 from cloverleaf.kernel.models import ACC, BANK, PSI, V, rk4_step
 from cloverleaf.kernel.plan import Plan, TargetTrack
 from cloverleaf.kernel.scenario import Scenario, VehicleSpec
@@ -39,6 +40,8 @@ class VehicleTruth:
     yaw_rad: float = 0.0  # body yaw (kinematic: the heading)
     alt_m: float = 0.0  # true height above home
     bank_rate_clips: int = 0  # flight model: steps the roll-rate limit held the bank back
+    tilt_rad: float = 0.0  # a gimballed camera's angles (kernel.gimbal): it starts looking straight down
+    pan_rad: float = 0.0
 
     def __post_init__(self) -> None:
         self.yaw_rad, self.alt_m = float(self.x[PSI]), self.spec.alt_m
@@ -109,6 +112,21 @@ class World:
 
     def _clipped(self, veh: VehicleTruth, fn: ControlFn) -> ControlFn:
         return lambda t: self._clip(veh, np.asarray(fn(t), dtype=float))
+
+    def point_gimbals(self, aims: Mapping[str, np.ndarray | None], dt_s: float) -> None:
+        """Each gimballed camera moves for `dt_s` (at most its rate, within its limits) towards
+        the aim given for it, or, without one, the nearest true target (kernel.gimbal)."""
+        truth = self.target_positions()
+        for vid, veh in self.vehicles.items():
+            g = veh.spec.gimbal
+            if g is None:
+                continue
+            aim = aims.get(vid)
+            if aim is None:
+                aim = truth[aim_choice(veh.x[:2], truth)]
+            want = gimbal_aim(veh.x[:2], veh.alt_m, veh.yaw_rad, aim, g)
+            tilt, pan = gimbal_follow(veh.tilt_rad, veh.pan_rad, *want, dt_s, g)
+            veh.tilt_rad, veh.pan_rad = float(tilt), float(pan)
 
     def flight_models(self) -> list[str]:
         return [vid for vid, veh in self.vehicles.items() if veh.airframe is not None]
