@@ -107,7 +107,8 @@ class CentralPlanner:
                 [tr.grid_x[g] for tr in grids], [tr.grid_u[g] for tr in grids], targets,
                 alts=[c.alt_m for c in cfgs], accel_maxes=[c.limits.accel_max_m_s2 for c in cfgs],
                 bank_maxes=[c.limits.bank_max_rad for c in cfgs], cams=[c.camera for c in cfgs],
-                w=first.weights, sur=first.surrogate)
+                w=first.weights, sur=first.surrogate,
+                gimbals=[c.gimbal for c in cfgs] if any(c.gimbal for c in cfgs) else None)
         dec = ca.veccat(*[ca.veccat(Xf[v], Us[v]) for v in range(K)])
         par = ca.veccat(x0, tracks, wind)
         nlp = {"x": dec, "p": par, "f": cost, "g": ca.veccat(*rows)}
@@ -153,7 +154,8 @@ class CentralPlanner:
             else:
                 states, us = unpack(w_opt[i * size:(i + 1) * size], n, x0, turns)
             c = self.cfgs[vid]
-            plans[vid] = Plan(t_nodes, states, us, (float(wind_ne[0]), float(wind_ne[1])), c.alt_m, c.camera)
+            plans[vid] = Plan(t_nodes, states, us, (float(wind_ne[0]), float(wind_ne[1])), c.alt_m, c.camera,
+                              gimbal=c.gimbal)
         if success and out.sol is not None:
             self._last = (w_opt, np.asarray(out.sol["lam_x"]).ravel(), np.asarray(out.sol["lam_g"]).ravel())
         cost = float(out.sol["f"]) if out.sol is not None else float("inf")

@@ -20,6 +20,8 @@ from typing import Any
 import casadi as ca
 
 from cloverleaf.kernel.config import Weights
+from cloverleaf.kernel.gimbal import Gimbal
+from cloverleaf.kernel.gimbal_surrogate import gimbal_view_parts
 from cloverleaf.kernel.models import ACC, BANK, Camera, Surrogate, smooth_min, target_in_view_surrogate_parts
 
 
@@ -50,9 +52,14 @@ def distance_cost(x: Any, tgt: Any, w: Weights) -> Any:
     return w.distance * d2 / w.distance_scale_m**2
 
 
-def own_view(x: Any, u: Any, alt: Any, tgt: Any, cam: Camera, sur: Surrogate) -> tuple[Any, Any]:
-    """(clipped smooth J_tiv, guided view = clipped + guide * off-axis) of one aircraft."""
-    clipped, off_axis = target_in_view_surrogate_parts(x, u[BANK], alt, tgt, cam, sur)
+def own_view(x: Any, u: Any, alt: Any, tgt: Any, cam: Camera, sur: Surrogate,
+             gimbal: Gimbal | None = None, pan_limited: bool = False) -> tuple[Any, Any]:
+    """(clipped smooth J_tiv, guided view = clipped + guide * off-axis) of one aircraft; with
+    a gimbal, of its pointed camera (`kernel.gimbal_surrogate`, docs/design.md §14)."""
+    if gimbal is not None:
+        clipped, off_axis = gimbal_view_parts(x, alt, tgt, cam, gimbal, sur, pan_limited)
+    else:
+        clipped, off_axis = target_in_view_surrogate_parts(x, u[BANK], alt, tgt, cam, sur)
     return clipped, clipped + sur.guide * off_axis
 
 
@@ -62,7 +69,8 @@ def overlap_cost(clipped: Any, others: Any, w: Weights) -> Any:
 
 
 def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *, alt: Any, accel_max: Any,
-                bank_max: Any, cam: Camera, w: Weights, sur: Surrogate, pulls: Sequence[Any] | None = None) -> Any:
+                bank_max: Any, cam: Camera, w: Weights, sur: Surrogate, pulls: Sequence[Any] | None = None,
+                gimbal: Gimbal | None = None, pan_limited: bool = False) -> Any:
     """One aircraft's stage cost at one grid point; `peers[j]` is the peers' soft-minimum
     view of target j there (1: nobody sees it). The overlap weight is a parameter, zero
     when fewer than two peers fly.
@@ -73,12 +81,13 @@ def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *,
 
     `pulls[j]` scales the distance pull towards target j (several targets: 1 towards the
     target this aircraft is assigned to, 0 towards the others, `coordinator.assignment`);
-    None: every target pulls alike (one target).
+    None: every target pulls alike (one target). `gimbal`: the camera is pointed (its
+    numbers may be the NLP's parameters; `pan_limited` whether its pan stops enter).
     """
     stage = effort_cost(u, accel_max, bank_max, w)
     for j, (tgt, team_peers) in enumerate(zip(targets, peers, strict=True)):
         stage += distance_cost(x, tgt, w) if pulls is None else pulls[j] * distance_cost(x, tgt, w)
-        clipped, view = own_view(x, u, alt, tgt, cam, sur)
+        clipped, view = own_view(x, u, alt, tgt, cam, sur, gimbal, pan_limited)
         stage += w.view * smooth_min([view, team_peers], sur.team_sharpness)
         stage += overlap_cost(clipped, team_peers, w)
     return stage
@@ -86,7 +95,7 @@ def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *,
 
 def team_stage(xs: Sequence[Any], us: Sequence[Any], targets: Sequence[Any], *, alts: Sequence[Any],
                accel_maxes: Sequence[Any], bank_maxes: Sequence[Any], cams: Sequence[Camera], w: Weights,
-               sur: Surrogate) -> Any:
+               sur: Surrogate, gimbals: Sequence[Gimbal | None] | None = None) -> Any:
     """The whole team's stage cost at one grid point (the paper's case-4 team cost): every
     aircraft's effort and distance, the team view once per target, and, with three or more
     aircraft, each aircraft's overlap with the soft minimum of the others, as its agent
@@ -98,7 +107,8 @@ def team_stage(xs: Sequence[Any], us: Sequence[Any], targets: Sequence[Any], *, 
         stage += effort_cost(u, accel_maxes[v], bank_maxes[v], w)
         for j, tgt in enumerate(targets):
             stage += distance_cost(x, tgt, w)
-            clipped, view = own_view(x, u, alts[v], tgt, cams[v], sur)
+            g = None if gimbals is None else gimbals[v]
+            clipped, view = own_view(x, u, alts[v], tgt, cams[v], sur, g, g is not None and not g.pan_unlimited)
             views[j].append(view)
             clips[j].append(clipped)
     for j in range(len(targets)):

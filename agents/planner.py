@@ -35,6 +35,7 @@ from cloverleaf.agents.transcription import (
 )
 from cloverleaf.kernel.collocation import simpson_weights
 from cloverleaf.kernel.config import PlannerConfig, Weights
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.models import NU, NX, Camera, Limits, Surrogate, smooth_min
 from cloverleaf.kernel.plan import Plan, TargetTrack
 
@@ -73,7 +74,7 @@ _HEAD = 4
 _W0 = _HEAD
 _C0 = _W0 + Weights.size()
 _S0 = _C0 + Camera.size()
-N_CONSTANTS = _S0 + Surrogate.size()
+N_CONSTANTS = _S0 + Surrogate.size()  # then, for a gimballed camera only, the packed gimbal
 
 
 def holdability(tracks: Sequence[TargetTrack], wind_ne: np.ndarray, speed_min_m_s: float) -> float:
@@ -110,7 +111,8 @@ class Planner:
         team = max(c.weights.overlap, held)
         w = replace(c.weights, overlap=team if peers > 1 else held if peers == 1 else 0.0)
         return np.array([c.seg_s, c.alt_m, lim.accel_max_m_s2, lim.bank_max_rad,
-                         *w.pack(), *c.camera.pack(), *c.surrogate.pack()], dtype=float)
+                         *w.pack(), *c.camera.pack(), *c.surrogate.pack(),
+                         *(c.gimbal.pack() if c.gimbal is not None else ())], dtype=float)
 
     def _build(self) -> None:
         cfg = self.cfg
@@ -125,16 +127,20 @@ class Planner:
         # views (softmin is associative, so softmin(own, p1..pK) = softmin(own, softmin(p1..pK))).
         # The NLP is then the same whatever the team size: per-agent work stays flat.
         peers = ca.SX.sym("peers", cfg.n_grid, cfg.n_targets)
-        k = ca.SX.sym("k", N_CONSTANTS)
+        n_k = N_CONSTANTS + (Gimbal.size() if cfg.gimbal is not None else 0)
+        k = ca.SX.sym("k", n_k)
         # several targets: the distance pull per target (towards the assigned one only)
         pull = ca.SX.sym("pull", cfg.n_targets) if cfg.n_targets > 1 else None
-        ks = [k[i] for i in range(N_CONSTANTS)]
+        ks = [k[i] for i in range(n_k)]
         seg, alt, a_max, bank_max = ks[:_HEAD]
         w = Weights.unpack(ks[_W0:_C0])
         cam = Camera.unpack(ks[_C0:_S0])
         if cfg.camera.pitch_rad == 0:  # docs/design.md §3's level camera: a literal 0, not a parameter
             cam = replace(cam, pitch_rad=0.0)
-        sur = Surrogate.unpack(ks[_S0:])
+        sur = Surrogate.unpack(ks[_S0:N_CONSTANTS])
+        # a pointed camera: the planner plans the aircraft, the gimbal points (docs/design.md §14)
+        gimbal = Gimbal.unpack(ks[N_CONSTANTS:]) if cfg.gimbal is not None else None
+        pan_limited = cfg.gimbal is not None and not cfg.gimbal.pan_unlimited
 
         m = cfg.samples_per_segment
         tr = transcribe(ca.horzcat(x0, X_free), U, wind, seg, m)
@@ -144,7 +150,8 @@ class Planner:
             targets = [target_at(tracks, j, g * seg / m) for j in range(cfg.n_targets)]
             stage = agent_stage(x, u, targets, [peers[g, j] for j in range(cfg.n_targets)], alt=alt,
                                 accel_max=a_max, bank_max=bank_max, cam=cam, w=w, sur=sur,
-                                pulls=None if pull is None else [pull[j] for j in range(cfg.n_targets)])
+                                pulls=None if pull is None else [pull[j] for j in range(cfg.n_targets)],
+                                gimbal=gimbal, pan_limited=pan_limited)
             cost += quad[g] * seg * stage
 
         dec = ca.veccat(X_free, U)
@@ -283,13 +290,17 @@ class Planner:
             return self._failed("non-finite solution", out.solve_time_s, inst.x0, t_nodes, wind_ne)
         max_defect = float(np.max(np.abs(np.asarray(self._defect_fn(w_opt, inst.par)))))
         states, controls = unpack(w_opt, self.cfg.n_segments, inst.x0, inst.turns)
-        plan = Plan(t_nodes, states, controls, (float(wind_ne[0]), float(wind_ne[1])), self.cfg.alt_m, self.cfg.camera)
+        plan = self._plan(t_nodes, states, controls, wind_ne)
         if out.success:
             self._last_lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         return PlanResult(out.success, out.status, float(sol["f"]), out.iterations, out.solve_time_s, plan, max_defect)
 
+    def _plan(self, t_nodes: np.ndarray, xs: np.ndarray, us: np.ndarray, wind_ne: np.ndarray) -> Plan:
+        c = self.cfg
+        return Plan(t_nodes, xs, us, (float(wind_ne[0]), float(wind_ne[1])), c.alt_m, c.camera, gimbal=c.gimbal)
+
     def _failed(self, status: str, elapsed: float, x0: np.ndarray, t_nodes: np.ndarray,
                 wind_ne: np.ndarray) -> PlanResult:
         xs, us = self.cold_guess(x0, wind_ne)
-        plan = Plan(t_nodes, xs, us, (float(wind_ne[0]), float(wind_ne[1])), self.cfg.alt_m, self.cfg.camera)
+        plan = self._plan(t_nodes, xs, us, wind_ne)
         return PlanResult(False, status, math.inf, 0, elapsed, plan, math.inf)

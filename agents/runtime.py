@@ -47,7 +47,12 @@ class PlanningAgent:
         pull: Sequence[float] | None = None,
     ) -> Plan:
         """A plan to fly from t0_s: the new solution, or the last good one if the solve failed.
-        `pull`: the distance pull per target (several targets: towards the assigned one)."""
+        `pull`: the distance pull per target (several targets: towards the assigned one).
+        A gimballed camera's plan carries the aim its gimbal points at (`Plan.aimed`)."""
+        return self._replan(x0, t0_s, tracks, wind_ne, peer_plans, pull).aimed(x0[:2], t0_s, tracks, pull)
+
+    def _replan(self, x0: np.ndarray, t0_s: float, tracks: Sequence[TargetTrack], wind_ne: np.ndarray,
+                peer_plans: Sequence[Plan], pull: Sequence[float] | None) -> Plan:
         # after a failed solve, start cold: a warm start from an ever older plan keeps failing
         warm = self.last_good if self.consecutive_failures == 0 else None
         res = self.planner.solve(x0, t0_s, tracks, wind_ne, peer_plans, warm=warm, pull=pull, limits=self.limits)
@@ -91,7 +96,7 @@ class PlanningAgent:
             return None
         self.last_result, self.last_good = res, res.plan
         self.consecutive_failures, self.loitering = 0, False
-        return res.plan
+        return res.plan.aimed(x0[:2], t0_s, tracks, pull)
 
 
 SAFE_LOITER_AFTER = 3  # consecutive failed solves before giving up on the optimiser
@@ -132,6 +137,11 @@ class CentralAgent:
 
     def replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: Sequence[TargetTrack],
                wind_ne: np.ndarray) -> dict[str, Plan]:
+        plans = self._replan(x0s, t0_s, tracks, wind_ne)
+        return {vid: p.aimed(x0s[vid][:2], t0_s, tracks) for vid, p in plans.items()}
+
+    def _replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: Sequence[TargetTrack],
+                wind_ne: np.ndarray) -> dict[str, Plan]:
         warm = self.last_good if self.consecutive_failures == 0 else None
         res = self.planner.solve(x0s, t0_s, list(tracks), wind_ne, warm=warm)
         self.last_result = res
@@ -175,4 +185,4 @@ def loiter_plan(x0: np.ndarray, t0_s: float, offsets_s: np.ndarray, wind_ne: np.
             t += dt
         states.append(x.copy())
     return Plan(t0_s + np.asarray(offsets_s), np.array(states), np.tile(u, (len(offsets_s), 1)),
-                (float(wind_ne[0]), float(wind_ne[1])), cfg.alt_m, cfg.camera)
+                (float(wind_ne[0]), float(wind_ne[1])), cfg.alt_m, cfg.camera, gimbal=cfg.gimbal)
