@@ -1,7 +1,7 @@
 """The planner on families of seeded random scenarios it was not tuned on.
 
     python benchmarks/families.py [--seeds K] [--seed-base B] [--families A,B,C,D,E,I]
-                                  [--duration S] [--workers 2] [--defaults] [--json F]
+                                  [--duration S] [--workers 2] [--defaults] [--camera gimbal] [--json F]
 
 Families (every scenario feasible by construction: every aircraft can reach every target
 at its top speed within the first third of the mission):
@@ -17,6 +17,9 @@ have no [planner] table at all (what a user who sets nothing gets: the settings 
 chosen from the scenario, kernel.planner_choice); without it, the settings the README
 recommended before they were chosen: 4 objective samples per segment for any team, and
 in wind the 30 s horizon of the paper's wind case.
+
+`--camera gimbal` gives every aircraft a gimballed camera (tilt limit 60 deg, the default
+resolution limit, docs/design.md §14) in place of the paper's fixed one; the draws are the same.
 
 Seeds: reported figures use seeds 0..K-1 (the default); tune on others (--seed-base 1000).
 Prints per family the median and 10th percentile of per-target coverage, the median
@@ -89,9 +92,13 @@ def _wind(rng: random.Random) -> tuple[float, float]:
     return -speed * math.cos(frm), -speed * math.sin(frm)
 
 
-def make_scenario(family: str, seed: int, duration_s: float, defaults: bool = False) -> dict[str, Any]:
+GIMBAL = {"mount": "gimbal", "tilt_max_deg": 60.0}
+
+
+def make_scenario(family: str, seed: int, duration_s: float, defaults: bool = False,
+                  camera: str = "fixed") -> dict[str, Any]:
     """One scenario of a family, as the parsed TOML of a scenario file (`defaults`: no
-    [planner] table)."""
+    [planner] table; `camera = "gimbal"`: every aircraft's camera gimballed)."""
     rng = random.Random(f"{family}-{seed}")
     for _ in range(1000):
         wind = (0.0, 0.0)
@@ -126,14 +133,17 @@ def make_scenario(family: str, seed: int, duration_s: float, defaults: bool = Fa
             "targets": [{"id": f"tgt{j + 1}", **t} for j, t in enumerate(targets)]}
     if defaults:
         del data["planner"]
+    if camera == "gimbal":
+        for v in vehicles:
+            v["camera"] = dict(GIMBAL)
     return data
 
 
-def run_one(job: tuple[str, int, float, bool, dict[str, Any]]) -> dict[str, Any]:
-    family, seed, duration_s, defaults, overrides = job
+def run_one(job: tuple[str, int, float, bool, dict[str, Any], str]) -> dict[str, Any]:
+    family, seed, duration_s, defaults, overrides, camera = job
     if family in CAMERA_FAMILIES:
         return run_camera(family, seed, duration_s)
-    data = make_scenario(family, seed, duration_s, defaults)
+    data = make_scenario(family, seed, duration_s, defaults, camera)
     for key, value in overrides.items():  # --planner KEY=VALUE (weights as weights.NAME)
         if key.startswith("weights."):
             data.setdefault("planner", {}).setdefault("weights", {})[key.split(".", 1)[1]] = value
@@ -171,12 +181,14 @@ def main() -> int:
                          "or weights.overlap_pair=1")
     ap.add_argument("--defaults", action="store_true",
                     help="no [planner] table: the settings a user who sets nothing gets")
+    ap.add_argument("--camera", choices=("fixed", "gimbal"), default="fixed",
+                    help="every aircraft's camera: the paper's fixed one, or gimballed (docs/design.md §14)")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     fams = args.families.split(",")
     overrides = {k: json.loads(v) for k, v in (o.split("=", 1) for o in args.planner)}
     seeds = range(args.seed_base, args.seed_base + args.seeds)
-    jobs = [(f, s, args.duration, args.defaults, overrides) for f in fams for s in seeds]
+    jobs = [(f, s, args.duration, args.defaults, overrides, args.camera) for f in fams for s in seeds]
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.workers) as pool:
@@ -198,7 +210,7 @@ def main() -> int:
     print(f"{len(rows)} runs in {elapsed / 60:.1f} min on {args.workers} workers")
     if args.json:
         out = {"seeds": [args.seed_base, args.seed_base + args.seeds - 1], "duration_s": args.duration,
-               "defaults": args.defaults, "planner_overrides": overrides,
+               "defaults": args.defaults, "planner_overrides": overrides, "camera": args.camera,
                "elapsed_s": round(elapsed, 1), "families": figures, "runs": rows}
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0

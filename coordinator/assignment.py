@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from cloverleaf.kernel.gimbal import ground_reach_m
+from cloverleaf.kernel.models import GRAVITY_M_S2
 from cloverleaf.kernel.plan import Plan, TargetTrack
 from cloverleaf.kernel.scenario import Scenario
 
@@ -41,6 +43,7 @@ class Aircraft:
     pos_ne_m: tuple[float, float]
     speed_max_m_s: float
     footprint_m: float = REFERENCE_FOOTPRINT_M  # image width on the ground (altitude x width/focal)
+    lone: float | None = None  # its predicted coverage alone (None: `lone_coverage` of the footprint)
 
 
 def lone_coverage(footprint_m: float) -> float:
@@ -48,6 +51,17 @@ def lone_coverage(footprint_m: float) -> float:
     300 ft, growing with the footprint (measured with `cloverleaf run` on case 2 at 300, 400
     and 500 ft: 0.495, 0.577, 0.669; the fit is 0.5 (w / 90.8 m)^0.6)."""
     return min(1.0, 0.5 * math.pow(footprint_m / REFERENCE_FOOTPRINT_M, 0.6))
+
+
+def gimbal_lone_coverage(reach_m: float, orbit_m: float) -> float:
+    """Predicted coverage of a gimballed aircraft alone over a stationary target: it holds
+    the target all the time when its tightest orbit (`orbit_m`, radius at stall and full
+    bank) fits inside the ground reach of its pointed camera (`kernel.gimbal.ground_reach_m`;
+    measured with `cloverleaf run scenarios/case2_gimbal.toml`: 1.000); otherwise it sees the
+    target on passes through that reach, as a fixed camera with a footprint that wide does."""
+    if reach_m <= 0.0:
+        return 0.0
+    return 1.0 if orbit_m <= reach_m else lone_coverage(2.0 * reach_m)
 
 
 def intercept_time_s(pos_ne_m: tuple[float, float], speed_m_s: float, track: TargetTrack, t_s: float) -> float:
@@ -73,8 +87,8 @@ def assign_targets(aircraft: Mapping[str, Aircraft], tracks: Sequence[TargetTrac
     Every target gets ⌊n/m⌋ or ⌈n/m⌉ aircraft; each way of placing the ⌈n/m⌉s is tried.
     For each, a Hungarian assignment minimises the time to reach the targets less what the
     aircraft are worth there: a target's lone aircraft is worth its predicted lone coverage
-    (`lone_coverage`), a target shared by k aircraft 1/k each. The cheapest placement wins;
-    ties go to the first placement tried and the first aircraft.
+    (`lone_coverage`; a gimbal's `gimbal_lone_coverage`), a target shared by k aircraft 1/k
+    each. The cheapest placement wins; ties go to the first placement tried and the first aircraft.
     """
     ids = list(aircraft)
     if not ids or not tracks:
@@ -87,7 +101,8 @@ def assign_targets(aircraft: Mapping[str, Aircraft], tracks: Sequence[TargetTrac
         kept = None if previous is None else previous.get(aid)
         if kept is not None and 0 <= kept < m:
             times[i, kept] -= keep_bonus_s
-    lone = np.array([lone_coverage(aircraft[a].footprint_m) for a in ids])
+    lone = np.array([lone_coverage(aircraft[a].footprint_m) if aircraft[a].lone is None else aircraft[a].lone
+                     for a in ids])
     best: tuple[float, dict[str, int]] | None = None
     for more in itertools.combinations(range(m), extra):
         counts = [base + (j in more) for j in range(m)]
@@ -131,23 +146,29 @@ class TargetAssigner:
     """
 
     def __init__(self, starts: Mapping[str, tuple[float, float]], speed_max_m_s: Mapping[str, float],
-                 footprint_m: Mapping[str, float], keep_bonus_s: float = 10.0) -> None:
+                 footprint_m: Mapping[str, float], keep_bonus_s: float = 10.0,
+                 lone: Mapping[str, float] | None = None) -> None:
         self.starts, self.speed_max, self.keep_bonus_s = dict(starts), dict(speed_max_m_s), keep_bonus_s
-        self.footprint = dict(footprint_m)
+        self.footprint, self.lone = dict(footprint_m), dict(lone or {})
         self.current: dict[str, int] = {}
 
     def update(self, t_s: float, plans: Mapping[str, Plan], tracks: Sequence[TargetTrack],
                members: Sequence[str] | None = None) -> dict[str, int]:
         team = [a for a in self.starts if members is None or a in members]
         planned = positions_at(t_s, {a: p for a, p in plans.items() if a in team})
-        aircraft = {a: Aircraft(planned.get(a, self.starts[a]), self.speed_max[a], self.footprint[a]) for a in team}
+        aircraft = {a: Aircraft(planned.get(a, self.starts[a]), self.speed_max[a], self.footprint[a], self.lone.get(a))
+                    for a in team}
         self.current = assign_targets(aircraft, tracks, t_s, self.current or None, self.keep_bonus_s)
         return self.current
 
 
 def team_assigner(scenario: Scenario) -> TargetAssigner:
     """The target assignment of a scenario's team: starts, top speeds and footprints from
-    the mission file, which every agent holds."""
+    the mission file, which every agent holds; a gimballed aircraft's lone worth from its
+    reach and its tightest orbit."""
+    lone = {v.id: gimbal_lone_coverage(ground_reach_m(v.alt_m, v.camera, v.gimbal),
+                                       v.limits.speed_min_m_s**2 / (GRAVITY_M_S2 * math.tan(v.limits.bank_max_rad)))
+            for v in scenario.vehicles if v.gimbal is not None}
     return TargetAssigner({v.id: (v.north_m, v.east_m) for v in scenario.vehicles},
                           {v.id: v.limits.speed_max_m_s for v in scenario.vehicles},
-                          {v.id: v.alt_m * v.camera.width_px / v.camera.focal_px for v in scenario.vehicles})
+                          {v.id: v.alt_m * v.camera.width_px / v.camera.focal_px for v in scenario.vehicles}, lone=lone)

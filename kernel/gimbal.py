@@ -45,6 +45,17 @@ class Gimbal(Packed):
         return float(self.gsd_max_m * camera.focal_px)
 
 
+def ground_reach_m(alt_m: float, camera: Camera, g: Gimbal) -> float:
+    """How far (ground distance) a target can be and still be held in view at `alt_m`: within
+    the resolution range, and within the tilt limit plus the half field along the image's
+    long side (0: at this height the resolution limit is never met)."""
+    rmax = g.range_max_m(camera)
+    if rmax <= alt_m:
+        return 0.0
+    cone = min(g.tilt_max_rad + float(np.arctan(camera.width_px / (2.0 * camera.focal_px))), np.deg2rad(89.0))
+    return float(min(np.sqrt(rmax**2 - alt_m**2), alt_m * np.tan(cone)))
+
+
 def wrap_pi(angle: Any) -> Any:
     """Angle into [-pi, pi)."""
     return (np.asarray(angle, dtype=float) + np.pi) % TWO_PI - np.pi

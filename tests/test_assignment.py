@@ -86,3 +86,25 @@ def test_holdability_is_zero_in_calm_air_over_a_stationary_target():
     fast = TargetTrack((0.0, 0.0), (18.0, 0.0), 0.0)
     assert holdability([fast], np.zeros(2), 11.176) == 1.0
     assert math.isclose(holdability([], np.zeros(2), 11.176), 0.0)
+
+
+def test_a_gimballed_lone_watcher_is_worth_a_whole_target():
+    from cloverleaf.coordinator.assignment import gimbal_lone_coverage
+
+    assert gimbal_lone_coverage(500.0, 22.0) == 1.0  # its tightest orbit inside the reach: held all the time
+    assert gimbal_lone_coverage(0.0, 22.0) == 0.0  # out of resolution at its height
+    assert 0.5 < gimbal_lone_coverage(60.0, 120.0) < 1.0  # a reach narrower than the orbit: passes only
+    # three aircraft near A, none near B: the gimballed one, worth 1 alone, holds B even from the back
+    ac = {"g": Aircraft((0.0, 100.0), 26.8, 90.8, lone=1.0), "mid": Aircraft((0.0, 120.0), 26.8, 121.0),
+          "high": Aircraft((0.0, 140.0), 26.8, 151.3)}
+    got = assign_targets(ac, [A, B], 0.0)
+    assert got["g"] == 1 and got["mid"] == got["high"] == 0
+
+
+def test_team_assigner_gives_gimbals_their_worth(scenario_dir):
+    from cloverleaf.coordinator.assignment import team_assigner
+    from cloverleaf.kernel.scenario import load_scenario
+
+    gim = team_assigner(load_scenario(scenario_dir / "three_uav_two_targets_gimbal.toml"))
+    assert gim.lone == dict.fromkeys(("uav1", "uav2", "uav3"), 1.0)
+    assert team_assigner(load_scenario(scenario_dir / "three_uav_two_targets.toml")).lone == {}

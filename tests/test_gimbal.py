@@ -11,6 +11,7 @@ from cloverleaf.kernel.gimbal import (
     gimbal_aim,
     gimbal_follow,
     gimbal_line_of_sight,
+    ground_reach_m,
     pointed_footprint_ne,
     pointed_in_view_cost,
 )
@@ -112,3 +113,12 @@ def test_aim_choice_is_the_assigned_target_else_the_nearest():
     assert aim_choice(HERE, targets) == 1
     assert aim_choice(HERE, targets, [1.0, 0.0]) == 0
     assert aim_choice(HERE, targets, [1.0, 1.0]) == 1
+
+
+def test_ground_reach_is_the_nearer_of_the_resolution_range_and_the_cone():
+    rmax = G.range_max_m(CAM)
+    assert ground_reach_m(H, CAM, G) == pytest.approx(math.sqrt(rmax**2 - H**2))  # 60 deg + 26 deg: far
+    narrow = Gimbal(tilt_max_rad=math.radians(20.0), gsd_max_m=0.25)
+    half_x = math.atan(CAM.width_px / (2 * CAM.focal_px))
+    assert ground_reach_m(H, CAM, narrow) == pytest.approx(H * math.tan(math.radians(20.0) + half_x))
+    assert ground_reach_m(600.0, CAM, G) == 0.0  # higher than the resolution range
