@@ -126,6 +126,13 @@ def gimbal_line_of_sight(pos_ne: Any, alt_m: Any, yaw_rad: Any, tilt_rad: Any, p
     return c_t * fwd - s_t * alt_m, right, s_t * fwd + c_t * alt_m
 
 
+def camera_attitude(yaw_rad: Any, tilt_rad: Any, pan_rad: Any) -> tuple[Any, Any, Any]:
+    """The pointed camera as a body-fixed camera's (roll, pitch, yaw) of `kernel.attitude_camera`:
+    its frame is R_y(tilt) R_z(yaw + pan), so the detector's geometry (`kernel.detection_model`)
+    sees through the gimbal unchanged."""
+    return 0.0 * tilt_rad, tilt_rad, yaw_rad + pan_rad
+
+
 def pointed_in_view_cost(pos_ne: Any, alt_m: Any, yaw_rad: Any, tilt_rad: Any, pan_rad: Any,
                          target_ne: Any, camera: Camera, g: Gimbal) -> np.ndarray:
     """Exact J_tiv (paper eq. 13) in the pointed camera's image: < 1 exactly when in view.

@@ -122,3 +122,16 @@ def test_ground_reach_is_the_nearer_of_the_resolution_range_and_the_cone():
     half_x = math.atan(CAM.width_px / (2 * CAM.focal_px))
     assert ground_reach_m(H, CAM, narrow) == pytest.approx(H * math.tan(math.radians(20.0) + half_x))
     assert ground_reach_m(600.0, CAM, G) == 0.0  # higher than the resolution range
+
+
+def test_the_pointed_camera_is_a_body_camera_at_its_equivalent_attitude():
+    from cloverleaf.kernel.attitude_camera import in_view_cost
+    from cloverleaf.kernel.gimbal import camera_attitude
+
+    rng = np.random.default_rng(1001)
+    for _ in range(50):
+        yaw, tilt, pan = rng.uniform(-np.pi, np.pi), rng.uniform(0, 1.0), rng.uniform(-np.pi, np.pi)
+        tgt = rng.uniform(-200, 200, 2)  # within the resolution range at this height
+        att = camera_attitude(yaw, tilt, pan)
+        assert float(in_view_cost(HERE, H, *att, tgt, CAM)) == pytest.approx(
+            float(pointed_in_view_cost(HERE, H, yaw, tilt, pan, tgt, CAM, G)))

@@ -109,3 +109,38 @@ def test_run_record_keeps_the_gimbal_angles(tmp_path):
     back = load_record(tmp_path / "r.json", sc)
     assert np.allclose(back.tracks["uav1"].gimbal_rad, rec.tracks["uav1"].gimbal_rad)
     assert back.tracks["uav1"].gimbal == sc.vehicles[0].gimbal
+
+
+def _camera_scenario(east_m: float):
+    text = f"""
+duration_s = 20.0
+[detection]
+p_detect = 1.0
+[[vehicles]]
+id = "uav1"
+initial = {{ north_m = 0.0, east_m = 0.0, speed_m_s = 20.0, heading_deg = 0.0 }}
+camera = {{ mount = "gimbal", tilt_max_deg = 80.0, rate_max_deg_s = 90.0 }}
+[[targets]]
+id = "tgt1"
+east_m = {east_m}
+"""
+    return parse_scenario(tomllib.loads(text), "c.toml", scheme_names())
+
+
+def test_the_camera_detector_sees_through_the_gimbal_within_its_resolution_limit():
+    from cloverleaf.sim.truth.cameras import Cameras
+
+    for east, seen in ((300.0, True), (600.0, False)):  # 600 m: beyond 0.25 m/px (516 m slant)
+        sc = _camera_scenario(east)
+        w, cams = World(sc), Cameras(sc)
+        cams.look(w)
+        assert cams.made == 0  # looking straight down: the target 300 m to the right is not in the image
+        for _ in range(20):
+            w.point_gimbals({}, 0.1)  # 2 s at 90 deg/s: on the target
+        cams.next_s = 0.0
+        cams.look(w)
+        got = cams.take()
+        assert bool(got) is seen
+        if seen:
+            n, e = got[0].fix.pos_ne_m
+            assert math.hypot(n, e - east) < 5 * got[0].fix.sigma_m  # geolocated through the pointed camera

@@ -3,7 +3,8 @@ target is only when one of its cameras sees it.
 
 At the detector's frame rate each aircraft looks: a target inside its image by the exact
 J_tiv (the truth's full attitude and height for a flight-model airframe, the planner's
-roll-and-heading camera for a kinematic one, as the coverage figures count it) is found
+roll-and-heading camera for a kinematic one, a gimbal's actual angles within its
+resolution limit, as the coverage figures count it) is found
 with `p_detect`, and geolocated through the camera geometry with the errors of
 `kernel.detection_model`. Optionally a false alarm somewhere in the image. Each detection
 is a fix from that aircraft (`sender` its id, `sigma_m` its geolocation error, no
@@ -20,6 +21,7 @@ import numpy as np
 
 from cloverleaf.kernel.attitude_camera import in_view_cost
 from cloverleaf.kernel.detection_model import geolocate, pixel_of
+from cloverleaf.kernel.gimbal import camera_attitude, pointed_in_view_cost
 from cloverleaf.kernel.scenario import Scenario
 from cloverleaf.kernel.search import camera_filter, start_filter, target_starts
 from cloverleaf.kernel.target_filter import UNKNOWN_VELOCITY, Fix, TargetFilter
@@ -36,7 +38,11 @@ def cued_filters(scenario: Scenario) -> dict[str, TargetFilter]:
 
 
 def attitude_of(veh: VehicleTruth) -> tuple[float, float, float]:
-    """The camera's attitude: the flight model's, or the kinematic camera's (bank, mount pitch, heading)."""
+    """The camera's attitude: the flight model's, or the kinematic camera's (bank, mount pitch,
+    heading); a gimballed camera's from its actual angles and the body's yaw (kernel.gimbal)."""
+    if veh.spec.gimbal is not None:
+        r, p, y = camera_attitude(veh.yaw_rad, veh.tilt_rad, veh.pan_rad)
+        return float(r), float(p), float(y)
     if veh.airframe is not None:
         return veh.bank_rad, veh.pitch_rad, veh.yaw_rad
     return veh.bank_rad, veh.spec.camera.pitch_rad, veh.yaw_rad
@@ -85,8 +91,12 @@ class Cameras:
     def _frame(self, world: World, vid: str, veh: VehicleTruth) -> None:
         s, cam = self.scenario.detection, veh.spec.camera
         att, h, pos = attitude_of(veh), height_of(veh), veh.x[:2].copy()
+        g = veh.spec.gimbal
         for spec, truth in zip(self.scenario.targets, world.target_positions(), strict=True):
-            if float(in_view_cost(pos, h, *att, truth, cam)) >= 1.0 or self.rng.random() >= s.p_detect:
+            # a gimbal's view also needs the resolution limit: too few pixels on the target find nothing
+            j = in_view_cost(pos, h, *att, truth, cam) if g is None else \
+                pointed_in_view_cost(pos, h, veh.yaw_rad, veh.tilt_rad, veh.pan_rad, truth, cam, g)
+            if float(j) >= 1.0 or self.rng.random() >= s.p_detect:
                 continue
             px = pixel_of(pos, h, att, truth, cam)
             if px is not None:
