@@ -11,7 +11,8 @@ Channels (frame `home`: x east, y north, z up, metres from the scenario's home):
   /<vehicle>/pose        foxglove.PoseInFrame     the vehicle's position and attitude
   /<vehicle>/location    foxglove.LocationFix     latitude, longitude, altitude (map panel)
   /<vehicle>/plan        foxglove.SceneUpdate     its current plan as a line (metadata: start_s)
-  /<vehicle>/footprint   foxglove.SceneUpdate     the camera footprint on the ground
+  /<vehicle>/footprint   foxglove.SceneUpdate     the camera footprint on the ground (a gimbal's
+                                                  on its plan's aim: the mesh carries no angles)
   /<vehicle>/map         foxglove.GeoJson         plan and footprint for the map panel
   /<vehicle>/status      JSON                     replans, failed solves, solve times, notes
   /<target>/fix          foxglove.LocationFix     the target fixes on the mesh (the simulator's truth
@@ -39,6 +40,7 @@ import numpy as np
 from cloverleaf.kernel.ellipse import sigma_ellipse
 from cloverleaf.kernel.extras import missing_extra
 from cloverleaf.kernel.geodesy import ned_to_geodetic
+from cloverleaf.kernel.gimbal import gimbal_aim, pointed_footprint_ne, pointed_in_view_cost
 from cloverleaf.kernel.models import PSI, footprint_ne, target_in_view_cost
 from cloverleaf.kernel.plan import Plan
 from cloverleaf.kernel.scenario import Scenario
@@ -87,6 +89,9 @@ class LiveView:
         self.stop_event, self.client = threading.Event(), threading.Event()
         self.alt = {v.id: v.alt_m for v in scenario.vehicles}
         self.cams = {v.id: v.camera for v in scenario.vehicles}
+        self.gimbals = {v.id: v.gimbal for v in scenario.vehicles if v.gimbal is not None}
+        self.plans: dict[str, Plan] = {}  # each gimballed vehicle's latest, for its aim
+        self.pointing: dict[str, tuple[float, float]] = {}  # its gimbal's (tilt, pan) as aimed
         self.states: dict[str, StateMsg] = {}
         self.fixes: dict[str, TargetMsg] = {}
         self.writer = foxglove.open_mcap(cfg.record_mcap, allow_overwrite=True) if cfg.record_mcap else None
@@ -175,7 +180,15 @@ class LiveView:
         fix = self.fg.messages.LocationFix(timestamp=ts, frame_id=FRAME, latitude=lat, longitude=lon,
                                            altitude=self.scenario.home_alt_m + h)
         self._log(f"/{vid}/location", fix, ns)
-        corners = footprint_ne(x, msg.bank_rad, h, self.cams[vid])
+        g = self.gimbals.get(vid)
+        if g is None:
+            corners = footprint_ne(x, msg.bank_rad, h, self.cams[vid])
+        else:
+            aim = self.plans[vid].aim_at(msg.t_s) if vid in self.plans else None
+            tilt, pan = gimbal_aim(x[:2], h, x[PSI], x[:2] if aim is None else aim, g)
+            self.pointing[vid] = float(tilt), float(pan)
+            corners = pointed_footprint_ne(x[:2], h, x[PSI], *self.pointing[vid], self.cams[vid],
+                                           g.range_max_m(self.cams[vid]))
         self._log(f"/{vid}/footprint", self._line(vid, "footprint", [(c[0], c[1], 0.0) for c in corners], True, ts,
                                                   {"t_s": f"{msg.t_s:.2f}"}), ns)
         self._in_view(msg.t_s)
@@ -185,6 +198,8 @@ class LiveView:
         if vid not in self.alt:
             return
         plan: Plan = msg.to_plan()
+        if vid in self.gimbals:
+            self.plans[vid] = plan
         ts, ns = self._time(msg.t_s)
         t = np.linspace(plan.start_s, plan.end_s, 41)
         xs = plan.sample(t)[0]
@@ -218,11 +233,16 @@ class LiveView:
     def _in_view(self, t_s: float) -> None:
         seen: dict[str, list[str]] = {}
         for tid, fix in self.fixes.items():
-            seen[tid] = [vid for vid, st in self.states.items()
-                         if float(target_in_view_cost(st.state, st.bank_rad, self.alt[vid], np.asarray(fix.pos_ne_m),
-                                                      self.cams[vid])) < 1.0]
+            seen[tid] = [vid for vid, st in self.states.items() if self._cost(vid, st, fix) < 1.0]
         _ts, ns = self._time(t_s)
         self._log("/view/in_view", {"t_s": t_s, "seen_by": seen}, ns)
+
+    def _cost(self, vid: str, st: StateMsg, fix: TargetMsg) -> float:
+        g, tgt = self.gimbals.get(vid), np.asarray(fix.pos_ne_m)
+        if g is not None and vid in self.pointing:
+            return float(pointed_in_view_cost(st.state[:2], self.alt[vid], st.state[PSI], *self.pointing[vid], tgt,
+                                              self.cams[vid], g))
+        return float(target_in_view_cost(st.state, st.bank_rad, self.alt[vid], tgt, self.cams[vid]))
 
     def on_status(self, msg: StatusMsg) -> None:
         _ts, ns = self._time(msg.t_s)

@@ -150,11 +150,11 @@ def pointed_in_view_cost(pos_ne: Any, alt_m: Any, yaw_rad: Any, tilt_rad: Any, p
 
 
 def pointed_footprint_ne(pos_ne: Any, alt_m: float, yaw_rad: float, tilt_rad: float, pan_rad: float,
-                         camera: Camera) -> np.ndarray:
+                         camera: Camera, range_m: float | None = None) -> np.ndarray:
     """Ground corners (4, 2) of the pointed camera's footprint, for plots and maps (NumPy only).
 
-    A corner ray near or above the horizon is cut at 20 altitudes out, so a map shows a
-    long (not infinite) quadrilateral."""
+    A corner ray is cut at the slant range `range_m` (a gimbal's resolution range: what lies
+    beyond is not seen) and never beyond 20 altitudes (a ray near or above the horizon)."""
     half_x = camera.width_px / (2.0 * camera.focal_px)
     half_y = camera.height_px / (2.0 * camera.focal_px)
     h, t = yaw_rad + pan_rad, tilt_rad
@@ -164,7 +164,8 @@ def pointed_footprint_ne(pos_ne: Any, alt_m: float, yaw_rad: float, tilt_rad: fl
     corners = []
     for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
         ray = axes @ np.array([sx * half_x, sy * half_y, 1.0])
-        ground = np.hypot(ray[0], ray[1])
-        scale = min(alt_m / ray[2] if ray[2] > 1e-6 else np.inf, 20.0 * alt_m / max(ground, 1e-9))
+        scale = min(alt_m / ray[2] if ray[2] > 1e-6 else np.inf, 20.0 * alt_m / max(np.hypot(ray[0], ray[1]), 1e-9))
+        if range_m is not None:
+            scale = min(scale, range_m / float(np.linalg.norm(ray)))
         corners.append([pos_ne[0] + scale * ray[0], pos_ne[1] + scale * ray[1]])
     return np.array(corners)

@@ -144,3 +144,27 @@ def test_the_camera_detector_sees_through_the_gimbal_within_its_resolution_limit
         if seen:
             n, e = got[0].fix.pos_ne_m
             assert math.hypot(n, e - east) < 5 * got[0].fix.sigma_m  # geolocated through the pointed camera
+
+
+def test_maps_and_plots_draw_the_pointed_footprint():
+    from cloverleaf.sim.reporting.geo_export import run_geojson
+    from cloverleaf.sim.reporting.metrics import footprint_at
+
+    sc = scenario()
+    mission = Mission(sc, DirectFleet(sc, FleetOptions()))
+    mission.start()
+    for _ in range(100):
+        mission.step(lockstep=True)
+    rec = mission.finish({}, 0.0)
+    tr, k = rec.tracks["uav1"], 100
+    fp = footprint_at(tr, k)
+    tgt = rec.target_ne[0][:, k]
+
+    def cross(a, b):
+        return a[0] * b[1] - a[1] * b[0]
+
+    assert len({np.sign(cross(fp[(i + 1) % 4] - fp[i], tgt - fp[i])) for i in range(4)}) == 1  # around the target
+    assert np.all(np.hypot(*(fp - tr.states[:2, k]).T) <= tr.gimbal.range_max_m(CAM))  # cut at the resolution range
+    polys = [f for f in run_geojson(rec)["features"] if f["properties"]["kind"] == "footprint"
+             and f["properties"]["vehicle"] == "uav1"]
+    assert len(polys) == 2  # the marks at 0 and 10 s

@@ -12,6 +12,7 @@ import asyncio
 import contextlib
 import dataclasses
 import json
+import math
 import struct
 import subprocess
 import sys
@@ -218,3 +219,29 @@ def test_the_view_draws_each_agents_two_sigma_ellipse(scenario_dir, tmp_path):
     with open(tmp_path / "e.mcap", "rb") as f:
         topics = [c.topic for _s, c, _m in make_reader(f).iter_messages()]
     assert topics.count("/tgt1/ellipse/uav1") == 1
+
+
+def test_the_view_points_a_gimbals_footprint_at_its_plans_aim(scenario_dir):
+    from _messages import samples
+
+    from cloverleaf.kernel.gimbal import Gimbal
+    from cloverleaf.kernel.scenario import load_scenario
+    from cloverleaf.live_view import LiveView, ViewConfig
+    from cloverleaf.protocol.codec import encode
+    from cloverleaf.protocol.messages import StateMsg, TargetMsg
+    from cloverleaf.protocol.transport import MemoryBus, MemoryTransport
+
+    view = LiveView(load_scenario(scenario_dir / "case2_gimbal.toml"), ViewConfig(mission="m", port=None),
+                    MemoryTransport(MemoryBus()))
+    tgt = TargetMsg(sender="sim", seq=1, t_s=0.0, target="tgt1", pos_ne_m=(0.0, 120.0), vel_ne_m_s=(0.0, 0.0))
+    plan = dataclasses.replace(samples()["plan"], gimbal=Gimbal().pack(), aim=(0.0, 120.0, 0.0, 0.0))
+    state = StateMsg(sender="sim", seq=2, t_s=plan.t_s, vehicle="uav1", state=np.array([0.0, 0.0, 20.0, 0.0]),
+                     bank_rad=0.0, wind_ne_m_s=(0.0, 0.0))
+    try:
+        for msg in (tgt, plan, state):
+            assert view.handle("msg", encode(msg)) is True
+        tilt, pan = view.pointing["uav1"]
+        assert tilt == pytest.approx(math.atan2(120.0, 91.44)) and pan == pytest.approx(math.pi / 2)
+        assert view._cost("uav1", view.states["uav1"], tgt) < 1.0  # 120 m to the right: seen through the gimbal
+    finally:
+        view.close()

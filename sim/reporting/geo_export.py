@@ -2,7 +2,8 @@
 
 GeoJSON: one FeatureCollection of LineStrings (each vehicle's path, its first plan, each
 target's track; properties `kind`, `vehicle`/`target`, `t_s` per vertex) and Polygons
-(camera footprints at the marks of the paper figure, every 10 s; property `t_s`).
+(camera footprints at the marks of the paper figure, every 10 s, a gimbal's where it
+pointed; property `t_s`).
 Coordinates are [longitude, latitude, altitude] in RFC 7946 order (altitude: the home's
 plus the height flown). KML (`simplekml`): a time-stamped `gx:Track` per vehicle and per
 target, so Google Earth's time slider replays the run, and the footprints as placemarks
@@ -20,7 +21,7 @@ import numpy as np
 
 from cloverleaf.kernel.extras import missing_extra
 from cloverleaf.kernel.geodesy import ned_to_geodetic_arrays
-from cloverleaf.kernel.models import footprint_ne
+from cloverleaf.sim.reporting.metrics import footprint_at
 from cloverleaf.sim.reporting.plot import mark_indices
 from cloverleaf.sim.reporting.record import RunRecord
 
@@ -55,7 +56,7 @@ def run_geojson(rec: RunRecord) -> dict[str, Any]:
                           "geometry": {"type": "LineString",
                                        "coordinates": _line(lon, lat, s.home_alt_m + plan.alt_m)}})
         for k in mark_indices(rec, MARK_EVERY_S):
-            fp = footprint_ne(tr.states[:, k], float(tr.bank_rad[k]), tr.alt_m, tr.camera)
+            fp = footprint_at(tr, int(k))
             lon, lat = _lonlat(rec, fp[:, 0], fp[:, 1])
             ring = _line(lon, lat, s.home_alt_m)
             ring.append(ring[0])  # a closed ring; corners go counter-clockwise
@@ -96,7 +97,7 @@ def write_kml(rec: RunRecord, path: str | Path) -> None:
         trk.newwhen(times)
         trk.newgxcoord(list(zip(lon.tolist(), lat.tolist(), (s.home_alt_m + height).tolist(), strict=True)))
         for k in mark_indices(rec, MARK_EVERY_S):
-            fp = footprint_ne(tr.states[:, k], float(tr.bank_rad[k]), tr.alt_m, tr.camera)
+            fp = footprint_at(tr, int(k))
             flon, flat = _lonlat(rec, fp[:, 0], fp[:, 1])
             pol = kml.newpolygon(name=f"{vid} footprint t={rec.t_s[k]:.0f} s",
                                  outerboundaryis=[*zip(flon.tolist(), flat.tolist(), strict=True),

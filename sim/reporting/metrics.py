@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cloverleaf.kernel.attitude_camera import in_view_cost
-from cloverleaf.kernel.gimbal import Gimbal, pointed_in_view_cost
-from cloverleaf.kernel.models import PSI, Camera, target_in_view_cost
+from cloverleaf.kernel.gimbal import Gimbal, pointed_footprint_ne, pointed_in_view_cost
+from cloverleaf.kernel.models import PSI, Camera, footprint_ne, target_in_view_cost
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,18 @@ def in_view(track: Track, target_ne: np.ndarray) -> np.ndarray:
         roll, pitch, yaw = track.attitude
         return in_view_cost(track.states[:2], track.height_m, roll, pitch, yaw, target_ne, track.camera) < 1.0
     return np.asarray(target_in_view_cost(track.states, track.bank_rad, track.alt_m, target_ne, track.camera)) < 1.0
+
+
+def footprint_at(track: Track, k: int) -> np.ndarray:
+    """Ground corners (4, 2) of the camera's footprint at sample k, for plots and maps: a
+    gimbal's pointed one from its actual angles (cut at its resolution range), else the
+    roll-and-heading camera's."""
+    if track.gimbal is not None and track.gimbal_rad is not None:
+        yaw = track.attitude[2, k] if track.attitude is not None else track.states[PSI, k]
+        height = track.height_m[k] if track.height_m is not None else track.alt_m
+        return pointed_footprint_ne(track.states[:2, k], float(height), float(yaw), float(track.gimbal_rad[0, k]),
+                                    float(track.gimbal_rad[1, k]), track.camera, track.gimbal.range_max_m(track.camera))
+    return footprint_ne(track.states[:, k], float(track.bank_rad[k]), track.alt_m, track.camera)
 
 
 def first_sight_index(views: np.ndarray) -> int | None:

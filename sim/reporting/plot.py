@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from cloverleaf.kernel.models import footprint_ne
+from cloverleaf.sim.reporting.metrics import footprint_at
 from cloverleaf.sim.reporting.record import RunRecord
 from cloverleaf.sim.reporting.summary import view_matrix
 
@@ -66,7 +66,7 @@ def plot_run(rec: RunRecord, path: str | Path, mark_every_s: float = 10.0,
         ax.plot(tr.states[1], tr.states[0], "--", color=c, lw=1.2, label=f"{vid} path")
         ax.plot(tr.states[1, 0], tr.states[0, 0], "o", color=c)
         for k in marks:
-            fp = footprint_ne(tr.states[:, k], tr.bank_rad[k], tr.alt_m, tr.camera)
+            fp = footprint_at(tr, int(k))  # a gimbal's: where it pointed
             fp = np.vstack([fp, fp[:1]])
             ax.plot(fp[:, 1], fp[:, 0], ":", color=c, lw=1.0)
         first = rec.first_plans.get(vid)
