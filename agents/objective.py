@@ -14,15 +14,18 @@ All functions take CasADi symbols; the order of operations is part of the contra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from cloverleaf.kernel.config import Weights
 from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.kernel.gimbal_surrogate import gimbal_view_parts
 from cloverleaf.kernel.models import ACC, BANK, Camera, Surrogate, smooth_min, target_in_view_surrogate_parts
+from cloverleaf.kernel.plan import TargetTrack
 
 
 def in_view_indicator(j: Any) -> Any:
@@ -35,6 +38,16 @@ def in_view_indicator(j: Any) -> Any:
     trades coverage away.
     """
     return ca.tanh(5.0 * (1.0 - j))
+
+
+def holdability(tracks: Sequence[TargetTrack], wind_ne: np.ndarray, speed_min_m_s: float) -> float:
+    """How nearly one aircraft can hold a target in view by flying along with it: the
+    target's speed through the air mass against stall, squared, capped at 1 (0 for a
+    stationary target in calm air; 0.85 in a 20 kt wind at the paper's stall speed)."""
+    if not tracks:
+        return 0.0
+    air = [math.hypot(t.vel_ne_m_s[0] - wind_ne[0], t.vel_ne_m_s[1] - wind_ne[1]) for t in tracks]
+    return float(min(1.0, max(air) / speed_min_m_s) ** 2)
 
 
 def target_at(tracks: Any, j: int, offset_s: Any) -> Any:
@@ -82,12 +95,16 @@ def agent_stage(x: Any, u: Any, targets: Sequence[Any], peers: Sequence[Any], *,
     `pulls[j]` scales the distance pull towards target j (several targets: 1 towards the
     target this aircraft is assigned to, 0 towards the others, `coordinator.assignment`);
     None: every target pulls alike (one target). `gimbal`: the camera is pointed (its
-    numbers may be the NLP's parameters; `pan_limited` whether its pan stops enter).
+    numbers may be the NLP's parameters; `pan_limited` whether its pan stops enter); it
+    points at the assigned target (`kernel.gimbal.aim_choice`), so its view of the others,
+    pull 0, reads 1 (unseen).
     """
     stage = effort_cost(u, accel_max, bank_max, w)
     for j, (tgt, team_peers) in enumerate(zip(targets, peers, strict=True)):
         stage += distance_cost(x, tgt, w) if pulls is None else pulls[j] * distance_cost(x, tgt, w)
         clipped, view = own_view(x, u, alt, tgt, cam, sur, gimbal, pan_limited)
+        if gimbal is not None and pulls is not None:  # one gimbal points at its own target only
+            clipped, view = pulls[j] * clipped + (1 - pulls[j]), pulls[j] * view + (1 - pulls[j])
         stage += w.view * smooth_min([view, team_peers], sur.team_sharpness)
         stage += overlap_cost(clipped, team_peers, w)
     return stage

@@ -19,7 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from cloverleaf.agents.objective import agent_stage, target_at
+from cloverleaf.agents.objective import agent_stage, holdability, target_at
 from cloverleaf.agents.solver import SolverPair
 from cloverleaf.agents.transcription import (
     align_guess,
@@ -75,16 +75,6 @@ _W0 = _HEAD
 _C0 = _W0 + Weights.size()
 _S0 = _C0 + Camera.size()
 N_CONSTANTS = _S0 + Surrogate.size()  # then, for a gimballed camera only, the packed gimbal
-
-
-def holdability(tracks: Sequence[TargetTrack], wind_ne: np.ndarray, speed_min_m_s: float) -> float:
-    """How nearly one aircraft can hold a target in view by flying along with it: the
-    target's speed through the air mass against stall, squared, capped at 1 (0 for a
-    stationary target in calm air; 0.85 in a 20 kt wind at the paper's stall speed)."""
-    if not tracks:
-        return 0.0
-    air = [math.hypot(t.vel_ne_m_s[0] - wind_ne[0], t.vel_ne_m_s[1] - wind_ne[1]) for t in tracks]
-    return float(min(1.0, max(air) / speed_min_m_s) ** 2)
 
 
 class Planner:
@@ -212,7 +202,9 @@ class Planner:
         t = t0_s + cfg.grid_offsets_s()
         out = np.ones((cfg.n_grid, cfg.n_targets))
         for j, track in enumerate(tracks):
-            slots = [plan.view_profile(t, track, cfg.surrogate) for plan in peer_plans]
+            # a gimbal points at one target: its view of the others does not count (Plan.watches)
+            slots = [plan.view_profile(t, track, cfg.surrogate) if plan.watches(j, tracks) else np.ones(cfg.n_grid)
+                     for plan in peer_plans]
             slots += [np.ones(cfg.n_grid)] * (cfg.n_peer_slots - len(peer_plans))
             out[:, j] = smooth_min(slots, cfg.surrogate.team_sharpness)
         return out

@@ -28,7 +28,18 @@ import casadi as ca
 import numpy as np
 
 from cloverleaf.kernel.gimbal import Gimbal
-from cloverleaf.kernel.models import PSI, Camera, Surrogate, _is_symbolic, _softplus, smooth_max2
+from cloverleaf.kernel.models import PSI, Camera, Surrogate, smooth_max2
+
+
+def _is_symbolic(*values: Any) -> bool:
+    return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
+
+
+def _softplus(z: Any, sym: bool) -> Any:
+    """log(1 + exp(z)) without overflow (as `kernel.models`' own)."""
+    if sym:
+        return ca.fmax(z, 0.0) + ca.log1p(ca.exp(-ca.fabs(z)))
+    return np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
 
 
 def gimbal_view_parts(x: Any, alt_m: Any, target_ne_m: Any, camera: Camera, g: Gimbal, sur: Surrogate,

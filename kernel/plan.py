@@ -125,6 +125,15 @@ class Plan:
         inside = (t >= self.start_s - 1e-9) & (t <= self.end_s + 1e-9)
         return np.where(inside, j, 1.0)
 
+    def watches(self, j: int, tracks: Sequence[TargetTrack]) -> bool:
+        """Whether this plan's camera can be on target j: a gimbal with an aim points at one
+        target, the track nearest its aim at the plan's start; a fixed camera sees any."""
+        if self.gimbal is None or self.aim is None or len(tracks) < 2:
+            return True
+        d = [math.hypot(t.position_at(self.start_s)[0] - self.aim[0], t.position_at(self.start_s)[1] - self.aim[1])
+             for t in tracks]
+        return j == int(np.argmin(d))
+
     def aim_at(self, t_s: float) -> np.ndarray | None:
         """Where the gimbal's aim is predicted to be at t_s (constant velocity), None if no aim."""
         if self.aim is None:
