@@ -75,7 +75,8 @@ def _fields(g: Gimbal) -> tuple[Any, ...]:
     return tuple(getattr(g, n) for n in Gimbal.names())
 
 
-def gimbal_view_surrogate(x: Any, alt_m: Any, target_ne_m: Any, camera: Camera, g: Gimbal, sur: Surrogate) -> Any:
+def gimbal_view_surrogate(x: Any, alt_m: Any, target_ne_m: Any, camera: Camera, g: Gimbal, sur: Surrogate,
+                          pan_limited: bool | None = None) -> Any:
     """Smooth stand-in for the pointed camera's J_tiv, guide included (as `target_in_view_surrogate`)."""
-    clipped, guide = gimbal_view_parts(x, alt_m, target_ne_m, camera, g, sur)
+    clipped, guide = gimbal_view_parts(x, alt_m, target_ne_m, camera, g, sur, pan_limited)
     return clipped + sur.guide * guide
