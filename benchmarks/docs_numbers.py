@@ -24,9 +24,7 @@ COMMAND = "python benchmarks/docs_numbers.py"
 
 # the floors of docs/design.md §8: (coverage at least, overlap at most)
 FLOORS: dict[str, tuple[float, float | None]] = {
-    "case1": (0.99, None), "case2": (0.45, None), "case3": (0.86, None),
-    "case4": (0.95, 0.03), "case5": (0.55, None),
-}
+    "case1": (0.99, None), "case2": (0.45, None), "case3": (0.86, None), "case4": (0.95, 0.03), "case5": (0.55, None)}
 
 
 def f3(x: Any) -> str:
@@ -48,9 +46,7 @@ def count(values: list[int]) -> str:
 
 
 def table(head: list[str], rows: list[list[str]]) -> list[str]:
-    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
-    return [*out, ""]
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head), *("| " + " | ".join(r) + " |" for r in rows), ""]
 
 
 def ok(flag: bool) -> str:
@@ -246,9 +242,11 @@ SECTIONS: list[tuple[str, Callable[[dict[str, Any]], list[str]]]] = [
     ("cold_start.json", cold_start),
 ]
 SECTIONS += runpy.run_path(str(ROOT / "benchmarks" / "numbers_camera.py"))["CAMERA_SECTIONS"]  # F, G, search
+_GIMBAL = runpy.run_path(str(ROOT / "benchmarks" / "numbers_gimbal.py"))  # issue 29
 GROUPS: list[tuple[Callable[[str], bool], Callable[[dict[str, Any]], list[str]]]] = [
     (lambda n: n in {f"{c}.json" for c in FLOORS}, paper_cases), (lambda n: n.startswith("overlap_"), overlap),
-]
+    *_GIMBAL["GROUPS"]]
+SECTIONS += _GIMBAL["SECTIONS"]
 
 
 def render(results: Path) -> str:
