@@ -138,6 +138,8 @@ class CentralAgent:
     def replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: Sequence[TargetTrack],
                wind_ne: np.ndarray) -> dict[str, Plan]:
         plans = self._replan(x0s, t0_s, tracks, wind_ne)
+        if all(p.gimbal is None for p in plans.values()):
+            return plans  # the very plans (the last good ones are handed back as they are)
         return {vid: p.aimed(x0s[vid][:2], t0_s, tracks) for vid, p in plans.items()}
 
     def _replan(self, x0s: dict[str, np.ndarray], t0_s: float, tracks: Sequence[TargetTrack],
