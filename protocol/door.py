@@ -182,6 +182,8 @@ class Door:
             return "altitude beyond the mission's"
         if msg.cycle > b.duration_s / b.replan_s + 1 or msg.round > 1000:
             return "cycle beyond the mission's"
+        if msg.aim and (self._where(msg.aim[0], msg.aim[1]) or math.hypot(msg.aim[2], msg.aim[3]) > WIND_MAX_M_S):
+            return "gimbal aim beyond the mission's reach"  # the simulated gimbal would point there
         return self._wind(msg.wind_ne_m_s) or self._covariances(msg.estimate_cov)
 
     def _covariances(self, covs: tuple[tuple[str, tuple[float, float, float]], ...]) -> str | None:

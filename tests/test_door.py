@@ -148,3 +148,16 @@ def test_a_status_counting_more_commands_than_a_link_can_send_is_refused(bounds)
         "status counts more commands than a link can send"
     assert refused(bounds, dataclasses.replace(st, commands=(("sent", -1),))) == \
         "status counts more commands than a link can send"
+
+
+def test_a_gimbal_aim_beyond_the_mission_is_refused(bounds):
+    from cloverleaf.kernel.gimbal import Gimbal
+
+    plan = dataclasses.replace(samples()["plan"], gimbal=Gimbal().pack())
+
+    def aim(*a):
+        return refused(bounds, dataclasses.replace(plan, aim=a))
+
+    assert aim() is None and aim(100.0, -50.0, 3.0, 0.0) is None
+    assert aim(1e7, 0.0, 0.0, 0.0) == "gimbal aim beyond the mission's reach"
+    assert aim(0.0, 0.0, 1e4, 0.0) == "gimbal aim beyond the mission's reach"

@@ -199,3 +199,20 @@ def test_a_zenoh_config_file_is_respected_and_the_command_line_overrides_it(tmp_
     cfg = build_config(ZenohSettings(mode="client", config_file=str(bare), lease_ms=1000, mode_given=False))
     assert cfg.get_json("mode") == '"client"' and cfg.get_json("scouting/multicast/enabled") == "false"
     assert cfg.get_json("transport/link/tx/lease") == "1000"  # cloverleaf's default where the file is silent
+
+
+def test_a_gimballed_plan_round_trips_and_a_malformed_gimbal_is_refused():
+    from cloverleaf.kernel.gimbal import Gimbal
+
+    g = Gimbal(pan_min_rad=-1.0, pan_max_rad=1.0)
+    plan = replace(samples()["plan"], gimbal=g.pack(), aim=(10.0, 20.0, 0.5, 0.0))
+    back = decode(encode(plan))
+    assert back.gimbal == g.pack() and back.aim == (10.0, 20.0, 0.5, 0.0)
+    assert back.to_plan().gimbal == g and back.to_plan().aim == (10.0, 20.0, 0.5, 0.0)
+    fixed = decode(encode(samples()["plan"]))
+    assert fixed.gimbal == () and fixed.to_plan().gimbal is None and fixed.to_plan().aim is None
+    for bad in ((1.0, 2.0), (3.0, -1.0, 1.0, 1.0, 0.25), (0.5, 1.0, -1.0, 1.0, 0.25), (0.5, -1.0, 1.0, 1.0, 0.0)):
+        with pytest.raises(ProtocolError, match="gimbal"):
+            decode(encode(replace(plan, gimbal=bad)))
+    with pytest.raises(ProtocolError, match="aim"):
+        decode(encode(replace(plan, aim=(1.0, 2.0))))

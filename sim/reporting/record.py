@@ -66,7 +66,7 @@ class Recorder:
             if vid in self.gimbal:
                 self.gimbal[vid].append((veh.tilt_rad, veh.pan_rad))
             plan = (plans or {}).get(vid)
-            if plan is not None and plan.start_s <= self.world.t_s <= plan.end_s:
+            if plan is not None and plan.gimbal is None and plan.start_s <= self.world.t_s <= plan.end_s:
                 self.footprint_err[vid].append(footprint_error_m(plan, self.world.t_s, veh))
         self.tgt.append(np.array(self.world.target_positions()))
 
