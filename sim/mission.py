@@ -62,7 +62,8 @@ class Mission:
         waiting, bounded, for the answers), the fixes see the new truth, the recorder samples it."""
         w = self.world
         w.step(self.fleet.controls(w), setpoints=self.fleet.setpoints(w))
-        w.point_gimbals(self.aims(), self.scenario.step_s)
+        if not getattr(self.fleet, "owns_gimbals", False):  # a fleet with gimbal devices sets the angles itself
+            w.point_gimbals(self.aims(), self.scenario.step_s)
         self.fleet.after_step(w, lockstep)
         if self.fixes is not None:
             self.fixes.update(w)

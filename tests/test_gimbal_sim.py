@@ -168,3 +168,16 @@ def test_maps_and_plots_draw_the_pointed_footprint():
     polys = [f for f in run_geojson(rec)["features"] if f["properties"]["kind"] == "footprint"
              and f["properties"]["vehicle"] == "uav1"]
     assert len(polys) == 2  # the marks at 0 and 10 s
+
+
+def test_a_fleet_with_its_own_gimbal_devices_sets_the_angles_itself():
+    sc = scenario()
+
+    class DeviceFleet(DirectFleet):
+        owns_gimbals = True  # e.g. a simulated autopilot's gimbal device, commanded over MAVLink
+
+    mission = Mission(sc, DeviceFleet(sc, FleetOptions()))
+    mission.world.vehicles["uav1"].pan_rad = 0.3
+    for _ in range(10):
+        mission.step(lockstep=True)
+    assert (mission.world.vehicles["uav1"].tilt_rad, mission.world.vehicles["uav1"].pan_rad) == (0.0, 0.3)
