@@ -105,3 +105,21 @@ def test_gimballed_scenarios_reach_the_issue_floors(scenario_dir, name, floor):
 
     out = summarize(run_closed_loop(load_scenario(scenario_dir / f"{name}.toml")))
     assert out["coverage_min"] >= floor
+
+
+@pytest.mark.slow
+def test_a_gimbal_searches_a_cue_and_finds_the_target(scenario_dir, tmp_path):
+    """Camera detections only, the target somewhere in a 350 m cue: the gimbal looks where the
+    aircraft searches (the plan's aim is the search aim) and finds it (measured: 19.6 s, 0.938)."""
+    from cloverleaf.closed_loop import run_closed_loop
+    from cloverleaf.kernel.scenario import load_scenario
+    from cloverleaf.sim.reporting.summary import summarize
+
+    cue = 'north_m = 150.0\neast_m = -120.0\ncue = { north_m = 0.0, east_m = 0.0, radius_m = 350.0 }'
+    text = (scenario_dir / "case2_gimbal.toml").read_text().replace('id = "tgt1"', f'id = "tgt1"\n{cue}')
+    path = tmp_path / "cue_gimbal.toml"
+    path.write_text(text)
+    rec = run_closed_loop(load_scenario(path), target_fixes="camera")
+    out = summarize(rec)
+    assert rec.extra.estimation["made"] > 100
+    assert out["coverage"] >= 0.85
