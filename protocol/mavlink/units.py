@@ -71,3 +71,26 @@ def wind_from_mavlink(direction_deg: float, speed_m_s: float) -> tuple[float, fl
     """Air-mass velocity (north, east) from WIND's from-direction and speed."""
     d = math.radians(direction_deg)
     return -speed_m_s * math.cos(d), -speed_m_s * math.sin(d)
+
+
+def mount_quaternion(tilt_rad: float, pan_rad: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) a stabilised two-axis mount reports in GIMBAL_DEVICE_ATTITUDE_STATUS:
+    Euler (roll 0, pitch tilt - 90°, yaw pan), yaw in the vehicle frame, as ArduPilot builds
+    it (`Quaternion::from_euler` of the mount's roll, earth-frame pitch and body-frame yaw)."""
+    p, y = (tilt_rad - math.pi / 2.0) / 2.0, pan_rad / 2.0
+    return math.cos(p) * math.cos(y), -math.sin(p) * math.sin(y), math.sin(p) * math.cos(y), math.cos(p) * math.sin(y)
+
+
+def quaternion_to_mount(q: tuple[float, float, float, float], yaw_in_earth_frame: bool = False,
+                        vehicle_yaw_rad: float = 0.0) -> tuple[float, float] | None:
+    """(tilt from nadir, pan from the nose) of a reported mount attitude (ZYX Euler, as
+    ArduPilot's `Quaternion::to_euler`); None for a quaternion no attitude has (non-finite,
+    or far from unit length). At nadir the pan is not in the quaternion (any value may come back)."""
+    if not all(math.isfinite(v) for v in q) or abs(sum(v * v for v in q) - 1.0) > 0.1:
+        return None
+    w, x, y, z = q
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    if yaw_in_earth_frame:
+        yaw -= vehicle_yaw_rad
+    return pitch + math.pi / 2.0, wrap_pi(yaw)

@@ -12,6 +12,7 @@ and the autopilot. Answers are GCS_Common.cpp's and GCS_Mavlink.cpp's (Plane):
 - DO_SET_MISSION_CURRENT: ACCEPTED and MISSION_CURRENT, DENIED for an item not stored.
 - REQUEST_MESSAGE: ACCEPTED and the message, FAILED for one the vehicle cannot send.
 - PREFLIGHT_REBOOT_SHUTDOWN 1: reboot, FAILED while armed ("Disarm before reboot").
+- the mount's (ROI, mount control, gimbal manager): `sim.ardupilot.mount_commands`, with a gimbal.
 - anything else: UNSUPPORTED, without a STATUSTEXT, as ArduPilot.
 A parameter that MAVLink allows to be NaN ("unused": DO_REPOSITION's yaw, which MAVSDK
 always sends) is accepted as NaN; only the parameters a command uses must be finite.
@@ -26,7 +27,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from cloverleaf.protocol.mavlink.modes import MODES
 from cloverleaf.protocol.mavlink.units import global_e7_to_ned, quaternion_to_roll
-from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S
 
 M = mavlink2
 MODE_NAMES = {v: k for k, v in MODES.items()}
@@ -49,6 +49,7 @@ class CommandHandling:
     events: Any
     last_attitude_target_ms: int | None
     mav: Any
+    defaults_s: dict[int, float]  # what the vehicle can stream (its default intervals)
     _t_s: float
     _x: Any
 
@@ -71,6 +72,9 @@ class CommandHandling:
         def interval_command(self, cmd: int, p: list[float], msg: Any, addr: tuple[str, int]) -> bool: ...
 
         def mission_message(self, kind: str, msg: Any, addr: tuple[str, int]) -> bool: ...
+
+        def mount_command(self, cmd: int, p: list[float], frame: int | None, msg: Any,
+                          addr: tuple[str, int]) -> bool: ...
 
     def reboot(self, gps_gone_s: float = 8.0) -> None:
         raise NotImplementedError
@@ -145,7 +149,7 @@ class CommandHandling:
         elif cmd == M.MAV_CMD_DO_REPOSITION and frame is not None:
             self._reposition(p, frame, msg, addr)
         elif cmd == M.MAV_CMD_REQUEST_MESSAGE:
-            known = int(p[0]) in DEFAULT_INTERVALS_S
+            known = int(p[0]) in self.defaults_s
             self._ack(cmd, ok if known else failed, msg, addr)
             if known:
                 self._emit(int(p[0]), addr)
@@ -171,6 +175,8 @@ class CommandHandling:
             else:
                 self._ack(cmd, ok, msg, addr)
                 self.reboot(gps_gone_s=0.0)
+        elif self.mount_command(cmd, p, frame, msg, addr):  # a gimbal's (sim.ardupilot.mount_commands)
+            pass
         else:
             self.counters.unsupported += 1
             self._ack(cmd, M.MAV_RESULT_UNSUPPORTED, msg, addr)

@@ -29,7 +29,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from cloverleaf.sim.ardupilot.autopilot import Autopilot
 from cloverleaf.sim.ardupilot.commands import CommandHandling
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.sim.ardupilot.mission_protocol import MissionHandling, Upload
+from cloverleaf.sim.ardupilot.mount import MountDevice
+from cloverleaf.sim.ardupilot.mount_commands import GIMBAL_INTERVALS_S, MountHandling
 from cloverleaf.sim.ardupilot.records import EndpointCounters, EndpointLog, Home
 from cloverleaf.sim.ardupilot.services import ServiceHandling
 from cloverleaf.sim.ardupilot.signing import VehicleKey, VehicleSigning
@@ -45,7 +48,8 @@ PEER_TIMEOUT_S = 10.0  # stop streaming to a peer we have not heard from for thi
 
 
 @dataclass
-class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamHandling, TelemetryBuilding):
+class MavlinkEndpoint(CommandHandling, MissionHandling, MountHandling, ServiceHandling, StreamHandling,
+                      TelemetryBuilding):
     vehicle_id: str
     sysid: int
     autopilot: Autopilot
@@ -57,6 +61,7 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
     counters: EndpointCounters = field(default_factory=EndpointCounters)
     events: EndpointLog = field(default_factory=EndpointLog)
     signing_key: VehicleKey | None = None  # MAVLink 2 signing enforced, as ArduPilot does (sim.ardupilot.signing)
+    gimbal: Gimbal | None = None  # the camera's gimbal: a mount (MNT1_*, sim.ardupilot.mount); None: no mount
 
     def __post_init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -73,7 +78,9 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
         self.signing = VehicleSigning(self.vehicle_id, self.mav, self.signing_key)
         self.rng = np.random.default_rng(self.sysid)
         self.peers: dict[tuple[str, int], float] = {}
-        self.intervals_s = dict(DEFAULT_INTERVALS_S)
+        # what it can stream and the default rates: a mount adds its messages
+        self.defaults_s = {**DEFAULT_INTERVALS_S, **(GIMBAL_INTERVALS_S if self.gimbal is not None else {})}
+        self.intervals_s = dict(self.defaults_s)
         self.next_due_s: dict[int, float] = {mid: 0.0 for mid in self.intervals_s}
         self.asked: set[int] = set()  # streams whose rate a client set (kept on an even schedule)
         self.upload: Upload | None = None
@@ -81,6 +88,7 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
         self.rally_items: list[Item] = []
         self._text_id = 0
         _ = self.params  # the parameter table, and the limits it sets on the autopilot, from the start
+        self.mount = MountDevice(self.gimbal, self.params) if self.gimbal is not None else None
         self.last_attitude_target_ms: int | None = None
         self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
         self._last_beat_wall = self._last_update_wall = 0.0
@@ -154,7 +162,7 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
         The autopilot comes back armed in INITIAL_MODE (see `Autopilot.reboot`)."""
         t = self._t_s
         self.boot_zero_s, self.gps_back_s = t, t + max(0.0, float(gps_gone_s))
-        self.intervals_s = dict(DEFAULT_INTERVALS_S)
+        self.intervals_s = dict(self.defaults_s)
         self.next_due_s = {mid: t for mid in self.intervals_s}
         self.asked.clear()
         self.upload = None
@@ -176,6 +184,9 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
     def update(self, x: np.ndarray, t_s: float, wind_ne: np.ndarray) -> bool:
         """Record the truth and send every stream that is due; True if ATTITUDE went out."""
         self._x, self._t_s, self._wind = np.asarray(x, dtype=float), t_s, np.asarray(wind_ne, dtype=float)
+        if self.mount is not None:  # the gimbal moves with the step, before it reports
+            ap = self.autopilot
+            self.mount.step(self._x[:2], float(ap.alt_m), float(self._x[3] if ap.yaw_rad is None else ap.yaw_rad), t_s)
         now = self._last_update_wall = time.monotonic()
         for addr in [a for a, seen in self.peers.items() if now - seen > PEER_TIMEOUT_S]:
             del self.peers[addr]
@@ -265,7 +276,7 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, ServiceHandling, StreamH
             if kind == "REQUEST_DATA_STREAM":
                 self.request_data_stream(msg)
             elif not (self._dispatch(kind, msg, addr) or self.mission_message(kind, msg, addr)
-                      or self.service(kind, msg, addr)):
+                      or self.service(kind, msg, addr) or self.mount_message(kind, msg)):
                 self.counters.unexpected += 1
         except (ValueError, TypeError, OverflowError, struct.error) as exc:  # absurd field values
             self.counters.unexpected += 1

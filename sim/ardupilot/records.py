@@ -16,6 +16,7 @@ class EndpointCounters:
     denied: int = 0
     unsupported: int = 0
     attitude_targets: int = 0
+    mount_refused: int = 0  # mount commands not ACCEPTED (a vehicle with a gimbal only)
 
 
 @dataclass

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from cloverleaf.sim.ardupilot.mount import mount_specs
 from cloverleaf.sim.ardupilot.params import ParamTable, specs
 
 M = mavlink2
@@ -38,7 +39,9 @@ class ServiceHandling:
     def params(self) -> ParamTable:
         table: ParamTable | None = getattr(self, "_params", None)
         if table is None:
-            table = ParamTable(specs(self.sysid, self.autopilot.limits, self.autopilot.loop.loiter_radius_m))
+            gimbal = getattr(self, "gimbal", None)  # a mount's MNT1_* follow the vehicle's own
+            table = ParamTable({**specs(self.sysid, self.autopilot.limits, self.autopilot.loop.loiter_radius_m),
+                                **(mount_specs(gimbal) if gimbal is not None else {})})
             self._params = table
             self.autopilot.configure(table)
         return table

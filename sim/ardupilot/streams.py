@@ -1,6 +1,6 @@
 """Stream rates of a simulated ArduPlane: SET_MESSAGE_INTERVAL, GET_MESSAGE_INTERVAL and
 REQUEST_DATA_STREAM, answered as GCS_Common.cpp does, over the messages the vehicle can
-send (`telemetry.DEFAULT_INTERVALS_S`).
+send (`defaults_s`: `telemetry.DEFAULT_INTERVALS_S`, and a mount's messages).
 
 - SET_MESSAGE_INTERVAL (GCS_MAVLINK::set_message_interval): 0 is the default rate (FAILED
   for a message not streamed by default), -1 stops it, any other interval under 1 ms is
@@ -23,7 +23,6 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from cloverleaf.sim.ardupilot.telemetry import DEFAULT_INTERVALS_S
 
 log = logging.getLogger(__name__)
 M = mavlink2
@@ -36,7 +35,8 @@ GROUPS: dict[int, tuple[int, ...]] = {  # the messages of each MAV_DATA_STREAM t
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE,),
     M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
-    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME),
+    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_SYSTEM_TIME,
+                               M.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS),
 }
 
 
@@ -47,6 +47,7 @@ def message_name(mid: int) -> str:
 
 class StreamHandling:
     intervals_s: dict[int, float]
+    defaults_s: dict[int, float]  # what the vehicle can stream, at these default intervals
     next_due_s: dict[int, float]
     asked: set[int]
     loop_s: float
@@ -81,15 +82,15 @@ class StreamHandling:
         mid = int(p[0])
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             interval_us = int(p[1])
-            if mid not in DEFAULT_INTERVALS_S:
+            if mid not in self.defaults_s:
                 self._statustext(f"No ap_message for mavlink id ({mid})", addr, M.MAV_SEVERITY_INFO)
                 self._ack(cmd, M.MAV_RESULT_FAILED, msg, addr)
                 return True
-            if interval_us == 0 and DEFAULT_INTERVALS_S[mid] <= 0:
+            if interval_us == 0 and self.defaults_s[mid] <= 0:
                 self._ack(cmd, M.MAV_RESULT_FAILED, msg, addr)  # no default rate to go back to
                 return True
             if interval_us == 0:
-                interval_s = DEFAULT_INTERVALS_S[mid]
+                interval_s = self.defaults_s[mid]
             elif interval_us == -1:
                 interval_s = 0.0
             else:
@@ -97,7 +98,7 @@ class StreamHandling:
             self._set_interval(mid, interval_s, addr)
             self._ack(cmd, M.MAV_RESULT_ACCEPTED, msg, addr)
         elif cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
-            if mid not in DEFAULT_INTERVALS_S:  # beyond 16 bits or not sent: 0 and FAILED, as
+            if mid not in self.defaults_s:  # beyond 16 bits or not sent: 0 and FAILED, as
                 self._send(self.mav.message_interval_encode(mid & 0xFFFF, 0), addr)  # handle_command_get_
                 self._ack(cmd, M.MAV_RESULT_FAILED, msg, addr)  # message_interval answers
                 return True
@@ -119,5 +120,5 @@ class StreamHandling:
             groups = [GROUPS[msg.req_stream_id]]
         else:
             return
-        for mid in (m for g in groups for m in g):
+        for mid in (m for g in groups for m in g if m in self.defaults_s):
             self._set_interval(mid, 1.0 / rate_hz if rate_hz > 0 else 0.0, None)

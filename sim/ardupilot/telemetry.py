@@ -105,6 +105,9 @@ class TelemetryBuilding:
     rally_items: list[Any]
     fence_items: list[Any]
     boot_zero_s: float  # mission time at which the boot clock read 0
+
+    def gimbal_build(self, mid: int, t_ms: int) -> Any | None:
+        raise NotImplementedError
     gps_back_s: float  # mission time from which SYSTEM_TIME has GPS time again
 
     def _delay_s(self) -> float:
@@ -201,5 +204,5 @@ class TelemetryBuilding:
             msg = self.mav.autopilot_version_encode(CAPABILITIES, FIRMWARE_VERSION, 0, 0, 0, [0] * 8, [0] * 8,
                                                     [0] * 8, 0x1209, 0x5740, self.sysid)
         else:
-            msg = None
+            msg = self.gimbal_build(mid, t_ms)  # a mount's, or None (sim.ardupilot.mount_commands)
         return msg, t_ms
