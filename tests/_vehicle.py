@@ -27,14 +27,14 @@ def wait(cond, timeout=15.0):
 class Vehicle:
     """One simulated vehicle endpoint serviced on a thread, flying a kinematic model."""
 
-    def __init__(self, scenario_dir, stamping="lockstep", boot_s=0.0, signing_key=None):
+    def __init__(self, scenario_dir, stamping="lockstep", boot_s=0.0, signing_key=None, gimbal=None):
         self.scenario = load_scenario(scenario_dir / "case2.toml")
         v = self.scenario.vehicles[0]
         self.ap = Autopilot(v.limits, v.initial_state(), v.alt_m)
         home = Home(self.scenario.home_lat_deg, self.scenario.home_lon_deg, self.scenario.home_alt_m)
         self.ep = MavlinkEndpoint(v.id, 1, self.ap, home,
                                   stamping=Stamping(kind=stamping, boot_s=boot_s, start_unix_s=START_UNIX),
-                                  signing_key=signing_key)
+                                  signing_key=signing_key, gimbal=gimbal)
         self.x = v.initial_state()
         self.t = 0.0
         self.paused = threading.Event()

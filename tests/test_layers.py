@@ -20,7 +20,7 @@ ONLY_IN = {
                   "cloverleaf.sim.ardupilot.endpoint", "cloverleaf.sim.ardupilot.commands",
                   "cloverleaf.sim.ardupilot.telemetry", "cloverleaf.sim.ardupilot.services",
                   "cloverleaf.sim.ardupilot.streams", "cloverleaf.sim.ardupilot.mission_protocol",
-                  "cloverleaf.sim.ardupilot.rover"},
+                  "cloverleaf.sim.ardupilot.rover", "cloverleaf.sim.ardupilot.mount_commands"},
     "matplotlib": {"cloverleaf.sim.reporting.plot", "cloverleaf.sim.reporting.report"},
 }
 MAX_LINES = 300

@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.sim.ardupilot.autopilot import Autopilot
 from cloverleaf.sim.ardupilot.commands import CommandHandling
-from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.sim.ardupilot.mission_protocol import MissionHandling, Upload
 from cloverleaf.sim.ardupilot.mount import MountDevice
 from cloverleaf.sim.ardupilot.mount_commands import GIMBAL_INTERVALS_S, MountHandling

@@ -23,7 +23,6 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-
 log = logging.getLogger(__name__)
 M = mavlink2
 GROUPS: dict[int, tuple[int, ...]] = {  # the messages of each MAV_DATA_STREAM this vehicle sends
@@ -79,6 +78,8 @@ class StreamHandling:
 
     def interval_command(self, cmd: int, p: list[float], msg: Any, addr: tuple[str, int]) -> bool:
         """SET_/GET_MESSAGE_INTERVAL; False if `cmd` is neither."""
+        if cmd not in (M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_GET_MESSAGE_INTERVAL):
+            return False  # (before int(): another command's param1 may be infinite)
         mid = int(p[0])
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             interval_us = int(p[1])
