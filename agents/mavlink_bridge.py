@@ -16,6 +16,8 @@ Connects to one autopilot (any pymavlink connection string) and behaves as an on
 - In GUIDED it holds altitude with DO_REPOSITION, streams the plan's bank (SET_ATTITUDE_TARGET,
   roll only, type_mask 0xC6) per ATTITUDE report and its airspeed (DO_CHANGE_SPEED), clamped to
   the autopilot's limits (`agents.mavlink_params`); `loiter`/`release` stop the roll stream.
+- It points the camera's mount at the target estimate (DO_SET_ROI_LOCATION) and reads back
+  the attitude the mount reports (`agents.mavlink_gimbal`, `agents.bridge_pointing`).
 - Every command with an ACK is confirmed (`agents.mavlink_commands`); while an autopilot answers
   none, the agent reports itself released.
 """
@@ -30,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from cloverleaf.agents.bridge_pointing import Pointing
 from cloverleaf.agents.bridge_time import TimeHandling
 from cloverleaf.agents.config import MISSION_START_NEEDED, BridgeConfig
 from cloverleaf.agents.link import LinkContext, LinkHealth
@@ -44,7 +47,6 @@ from cloverleaf.protocol.mavlink.modes import GUIDED, mode_name
 from cloverleaf.protocol.mavlink.units import (
     cm_s_to_m_s,
     global_e7_to_ned,
-    ned_to_global_e7,
     roll_to_quaternion,
     wind_from_mavlink,
 )
@@ -53,10 +55,9 @@ log = logging.getLogger(__name__)
 
 ROLL_ONLY_MASK = 0xC6
 LINK_TIMEOUT_S = 3.0
-HOLD_MOVE_M = 100.0  # re-send the guided point only when the hold point moved this far
 
 
-class MavlinkBridge(TimeHandling):
+class MavlinkBridge(TimeHandling, Pointing):
     def __init__(self, cfg: BridgeConfig) -> None:
         if cfg.time_source not in TIME_SOURCES:
             raise ValueError(f"time source must be one of {TIME_SOURCES}, got {cfg.time_source!r}")
@@ -79,6 +80,7 @@ class MavlinkBridge(TimeHandling):
         self.fence_refusals = 0
         self.commands = ConfirmedCommands(self.mav, cfg.vehicle_id, cfg.ack_timeout_s, cfg.deaf_after_s)
         self.params = ParamLimits(cfg.vehicle_id, cfg.param_refresh_s)
+        self._init_pointing()  # the camera's mount (agents.bridge_pointing)
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
 
@@ -120,6 +122,8 @@ class MavlinkBridge(TimeHandling):
             last, lo, hi = self._last_speed_cmd, self.cfg.speed_min_m_s, self.cfg.speed_max_m_s
             self.commands.probe(now, None if last is None else self.params.clamp_speed(last[1], lo, hi))
         self.params.ask(self.mav, now)
+        self.gimbal.ask(self.mav, now)
+        self._point_camera(now)
         self._watch_streams(now)
 
     # -- telemetry ------------------------------------------------------------------
@@ -178,7 +182,10 @@ class MavlinkBridge(TimeHandling):
         elif kind == "COMMAND_ACK":
             self.commands.on_ack(msg, self.cfg.sysid)
         elif kind == "PARAM_VALUE":
-            self.params.on_value(str(msg.param_id), float(msg.param_value))
+            _ = self.params.on_value(str(msg.param_id), float(msg.param_value)) or \
+                self.gimbal.on_param(str(msg.param_id), float(msg.param_value))
+        elif kind == "GIMBAL_DEVICE_ATTITUDE_STATUS":
+            self.gimbal.on_status(msg, now, self._att[0].yaw_rad if self._att is not None else None)
         elif kind == "STATUSTEXT":
             log.warning("%s autopilot: %s", self.cfg.vehicle_id, msg.text)
 
@@ -206,7 +213,8 @@ class MavlinkBridge(TimeHandling):
         return LinkHealth(engaged=self._commanding() and self._state is not None and not deaf and live,
                           note=self.status_note(), dropped=self.mav.foreign,
                           released=self.mode not in (None, GUIDED) or deaf or self.time_lost,
-                          limits=self.params.limits(), commands=self.commands.counts.as_pairs())
+                          limits=self.params.limits(),
+                          commands=self.commands.counts.as_pairs() + self.gimbal.counts())
 
     def fly(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         far = self.cfg.fence.first_breach(plan.states[:, :2], self.cfg.alt_m)
@@ -219,7 +227,7 @@ class MavlinkBridge(TimeHandling):
         att = self._att  # (the reader thread drops it when the time base is lost)
         if att is not None:
             self._command_for(*att)
-        self._hold_over(hold_ne_m)
+        self._hold_over(hold_ne_m, plan.start_s)
 
     def loiter(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         """Stop the roll stream: 3 s after the last SET_ATTITUDE_TARGET, GUIDED circles the
@@ -228,27 +236,10 @@ class MavlinkBridge(TimeHandling):
             log.warning("%s: safe loiter: roll stream stopped, the autopilot circles its guided point",
                         self.cfg.vehicle_id)
         self._plan = None
-        self._hold_over(hold_ne_m)
+        self._hold_over(hold_ne_m, plan.start_s)
 
     def release(self) -> None:
         self._plan = None
-
-    def _hold_over(self, hold_ne_m: tuple[float, float] | None) -> None:
-        """Keep the autopilot's guided point over `hold_ne_m` (inside the fence), where it
-        loiters whenever the roll stream stops."""
-        if hold_ne_m is None or not self._commanding():
-            return
-        if self._held_at is not None and math.dist(self._held_at, hold_ne_m) <= HOLD_MOVE_M:
-            return
-        breach = self.cfg.fence.breach(hold_ne_m[0], hold_ne_m[1], self.cfg.alt_m)
-        if breach:
-            self.fence_refusals += 1
-            log.error("%s: not repositioning: %s", self.cfg.vehicle_id, breach)
-            return
-        lat, lon = ned_to_global_e7(hold_ne_m[0], hold_ne_m[1], self.cfg.home_lat_deg, self.cfg.home_lon_deg)
-        self.commands.command_int(M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, lat, lon,
-                                  self.cfg.alt_m)
-        self._held_at = hold_ne_m
 
     def _command_for(self, att: Attitude, time_boot_ms: int) -> None:
         plan = self._plan
@@ -273,6 +264,7 @@ class MavlinkBridge(TimeHandling):
                  (f"released: autopilot in {mode_name(self.mode)}, not GUIDED", self.mode not in (None, GUIDED)),
                  (self.commands.note(), self.commands.deaf), (self._time_note(), bool(self._time_note())),
                  (f"{self.fence_refusals} command(s) refused at the geofence", self.fence_refusals > 0),
+                 (self.gimbal.note(time.monotonic()), bool(self.gimbal.note(time.monotonic()))),
                  (f"{refused} command(s) rejected, last: {rejected[-1] if rejected else ''}", bool(rejected))]
         return "; ".join(text for text, on in parts if on)
 

@@ -61,6 +61,9 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines += [f"  {vid} autopilot commands: sent {c.get('sent', 0)}, acked {c.get('acked', 0)}, refused "
               f"{c.get('refused', 0)}, unanswered {c.get('unanswered', 0)}"
               for vid, c in summary.get("commands", {}).items()]
+    lines += [f"  {vid} camera mount: ROI sent {c['roi_sent']}, not sent (beyond the fence) {c.get('roi_refused', 0)}, "
+              f"attitude reports {c.get('gimbal_reports', 0)} ({c.get('gimbal_bad', 0)} dropped)"
+              for vid, c in summary.get("commands", {}).items() if "roi_sent" in c]
     lines += _vehicle_lines(summary.get("mesh", {}))
     return "\n".join(lines)
 
