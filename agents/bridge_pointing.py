@@ -42,11 +42,11 @@ class Pointing:
         t_s = self._att[0].t_s if self._att is not None else None
         self.gimbal.point(t_s, now, self._commanding() and not self.commands.deaf)
 
-    def _hold_over(self, hold_ne_m: tuple[float, float] | None, t_s: float | None = None) -> None:
+    def _hold_over(self, hold_ne_m: tuple[float, float] | None, plan: Any = None) -> None:
         """Keep the autopilot's guided point over `hold_ne_m` (inside the fence), where it
-        loiters whenever the roll stream stops; the camera follows the estimate (at `t_s`)."""
-        if t_s is not None:
-            self.gimbal.estimate(t_s, hold_ne_m)
+        loiters whenever the roll stream stops; the camera follows the plan's aim (or the hold)."""
+        if plan is not None:
+            self.gimbal.estimate(float(plan.start_s), hold_ne_m, getattr(plan, "aim", None))
         if hold_ne_m is None or not self._commanding():
             return
         if self._held_at is not None and math.dist(self._held_at, hold_ne_m) <= HOLD_MOVE_M:

@@ -227,7 +227,7 @@ class MavlinkBridge(TimeHandling, Pointing):
         att = self._att  # (the reader thread drops it when the time base is lost)
         if att is not None:
             self._command_for(*att)
-        self._hold_over(hold_ne_m, plan.start_s)
+        self._hold_over(hold_ne_m, plan)
 
     def loiter(self, plan: Plan, hold_ne_m: tuple[float, float] | None) -> None:
         """Stop the roll stream: 3 s after the last SET_ATTITUDE_TARGET, GUIDED circles the
@@ -236,7 +236,7 @@ class MavlinkBridge(TimeHandling, Pointing):
             log.warning("%s: safe loiter: roll stream stopped, the autopilot circles its guided point",
                         self.cfg.vehicle_id)
         self._plan = None
-        self._hold_over(hold_ne_m, plan.start_s)
+        self._hold_over(hold_ne_m, plan)
 
     def release(self) -> None:
         self._plan = None

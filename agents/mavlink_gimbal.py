@@ -9,8 +9,9 @@ What ArduPlane accepts (docs/mavlink.md §1, checked in ArduPilot's GCS_Common.c
   mount then aims itself every loop as the aircraft moves (`AP_Mount_Backend::
   get_angle_target_to_location`), so the ROI is sent only when the estimate moved
   `ROI_MOVE_M`, at most every `ROI_MIN_S`, and again every `ROI_REFRESH_S` (a ground station
-  may have taken the mount meanwhile). Between plans the estimate is carried forward by its
-  own motion (the last two estimates' velocity), so a moving target is not left behind.
+  may have taken the mount meanwhile). The estimate is the plan's aim (the target its agent
+  watches, with its velocity: `Plan.aim`), else the hold point; between plans it is carried
+  forward by its velocity (at most 5 s), so a moving target is not left behind.
 - an ROI beyond the fence radius is not sent (ArduPilot would take it: it has no such check):
   counted (`roi_refused`) and said once.
 - MNT1_TYPE, MNT1_PITCH_MIN/MAX and MNT1_YAW_MIN/MAX (AP_Mount_Params.cpp, whole degrees) by
@@ -114,8 +115,14 @@ class GimbalPointer:
         return None if p is None else math.radians(p + 90.0)
 
     # -- pointing ---------------------------------------------------------------------
-    def estimate(self, t_s: float, target_ne: tuple[float, float] | None) -> None:
-        """The agent's target estimate at mission time t_s (with each plan)."""
+    def estimate(self, t_s: float, target_ne: tuple[float, float] | None,
+                 aim: tuple[float, float, float, float] | None = None) -> None:
+        """The agent's target estimate at mission time t_s, with each plan: the plan's aim
+        (position and velocity of the target its camera watches) if it carries one, else the
+        hold point, whose velocity is then that of the last two."""
+        if aim is not None and all(math.isfinite(v) for v in aim):
+            self._estimate, self._velocity = (t_s, aim[0], aim[1]), (aim[2], aim[3])
+            return
         if target_ne is None or not all(math.isfinite(v) for v in target_ne):
             return
         last = self._estimate

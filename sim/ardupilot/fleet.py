@@ -4,6 +4,10 @@ Each step the autopilot's inner loop gives the vehicle's control; after the step
 endpoints send the telemetry that is due, and in lockstep the simulator waits (at most
 `wait_s`) for each engaged bridge's roll command for the new time, so MAVLink runs stay
 reproducible. Outside the mission clock the endpoints keep heartbeats going (1 Hz wall).
+A vehicle whose camera is a gimbal has a mount (`sim.ardupilot.mount`) that only its MAVLink
+commands point: after each step the world's gimbal angles are the device's, the attitude its
+GIMBAL_DEVICE_ATTITUDE_STATUS reports, so coverage is counted from where the mount looks, not
+from what the plans aim at.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ class MavlinkFleet:
                                     start_unix_s=options.start_unix_s)
                 self.endpoints[v.id] = MavlinkEndpoint(v.id, i + 1, self.autopilots[v.id], home, options.host, port,
                                                        stamping, loop_s=scenario.step_s,
-                                                       signing_key=options.signing_key)
+                                                       signing_key=options.signing_key, gimbal=v.gimbal)
         except OSError:
             self.close()
             raise
@@ -87,6 +91,7 @@ class MavlinkFleet:
         for vid, ep in self.endpoints.items():
             ep.next_due_s = {mid: 0.0 for mid in ep.next_due_s}
             ep.update(world.vehicles[vid].x, world.t_s, world.wind_ne)
+        self._gimbals(world)
 
     def _reboot_due(self, t_s: float) -> None:
         while self._reboots and self._reboots[0][1] <= t_s + 1e-9:
@@ -109,12 +114,20 @@ class MavlinkFleet:
             if sent and lockstep and before is not None and answered:
                 waiting.append(ep)
         self._reboot_due(world.t_s)  # after this step's report: the next one is the new boot's
+        self._gimbals(world)
         deadline = time.monotonic() + self.wait_s
         while waiting and time.monotonic() < deadline:
             for ep in waiting:
                 ep.poll(0.002)
             waiting = [ep for ep in waiting if (ep.last_attitude_target_ms or 0) < (ep.last_attitude_ms or 0)]
         self.service()
+
+    def _gimbals(self, world: World) -> None:
+        """The camera looks where the mount is (the world's own pointing is the direct fleet's)."""
+        for vid, ep in self.endpoints.items():
+            if ep.mount is not None:
+                veh = world.vehicles[vid]
+                veh.tilt_rad, veh.pan_rad = ep.mount.tilt_rad, ep.mount.pan_rad
 
     def service(self) -> None:
         for ep in self.endpoints.values():
@@ -125,8 +138,10 @@ class MavlinkFleet:
                 ep.beat()
 
     def counters(self) -> dict[str, dict[str, int]]:
-        return {vid: {**vars(ep.counters), **vars(ep.signing.counters), "bank_clips": ep.autopilot.bank_clips,
-                      "bank_rate_clips": ep.autopilot.bank_rate_clips, "speed_refused": ep.autopilot.speed_refused}
+        return {vid: {**{k: n for k, n in vars(ep.counters).items() if ep.mount is not None or k != "mount_refused"},
+                      **vars(ep.signing.counters), "bank_clips": ep.autopilot.bank_clips,
+                      "bank_rate_clips": ep.autopilot.bank_rate_clips, "speed_refused": ep.autopilot.speed_refused,
+                      **({"mount_nan_angles": ep.mount.nan_angles} if ep.mount is not None else {})}
                 for vid, ep in self.endpoints.items()}
 
     def events(self) -> dict[str, Any]:
