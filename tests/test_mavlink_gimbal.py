@@ -37,9 +37,21 @@ def roi_commands(v):
     return [c for c in v.ep.events.commands if c[1] == "MAV_CMD_DO_SET_ROI_LOCATION"]
 
 
-def test_the_bridge_points_the_mount_at_the_estimate_and_reads_back_its_attitude(gimballed):
+def sent_rois(tlog):
+    """The ROI commands the bridge wrote to its tlog, as they went on the wire."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    out = []
+    while (msg := log.recv_match(type=["COMMAND_INT", "COMMAND_LONG"])) is not None:
+        if msg.command == M.MAV_CMD_DO_SET_ROI_LOCATION:
+            out.append(msg)
+    return out
+
+
+def test_the_bridge_points_the_mount_at_the_estimate_and_reads_back_its_attitude(gimballed, tmp_path):
     v = gimballed
-    bridge = make_bridge(v, param_refresh_s=1.0)
+    bridge = make_bridge(v, param_refresh_s=1.0, tlog=str(tmp_path / "uav1.tlog"))
     try:
         bridge.start()
         assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
@@ -75,6 +87,9 @@ def test_the_bridge_points_the_mount_at_the_estimate_and_reads_back_its_attitude
         assert "mount" not in bridge.health().note
     finally:
         bridge.close()
+    wire = sent_rois(tmp_path / "uav1.tlog")
+    assert len(wire) == 3 and all(m.get_type() == "COMMAND_INT" and m.frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                                  and m.param1 == 0 and m.z == 0.0 for m in wire)
 
 
 def test_an_estimate_beyond_the_fence_is_not_sent_and_is_counted(gimballed):
