@@ -6,8 +6,9 @@ import time
 
 import numpy as np
 import pytest
-from _vehicle import Vehicle, ack, gcs, recv, wait
+from _vehicle import Vehicle, ack, gcs, make_bridge, recv, wait
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+from test_mavlink_gimbal import turning_plan
 
 from cloverleaf.kernel.gimbal import Gimbal
 from cloverleaf.protocol.mavlink import units as mu
@@ -202,3 +203,30 @@ def test_the_device_never_leaves_its_limits_whatever_it_is_asked():
             assert abs(dev.pan_rad - prev[1]) <= g.rate_max_rad_s * 0.1 + 1e-9
         prev, t = (dev.tilt_rad, dev.pan_rad), t + 0.1
     assert dev.nan_angles > 0  # NaN yaws were constrained to the middle, as ArduPilot's constrain_float
+
+
+def test_mnt1_type_0_takes_effect_at_the_reboot_and_then_the_bridge_points_nothing(gimballed):
+    v, m = gimballed, gcs(gimballed)
+    m.mav.param_set_send(1, 1, b"MNT1_TYPE", 0, M.MAV_PARAM_TYPE_INT8)
+    assert recv(m, "PARAM_VALUE", cond=lambda p: p.param_id == "MNT1_TYPE").param_value == 0.0
+    assert v.ep.mount is not None  # @RebootRequired: still there until the reboot
+    v.paused.set()
+    time.sleep(0.05)
+    v.ep.reboot(gps_gone_s=0.0)
+    v.paused.clear()
+    assert v.ep.mount is None
+    lat, lon = target_e7(v, 100.0, 100.0)
+    assert roi_int(m, lat, lon).result == M.MAV_RESULT_ACCEPTED  # as ArduPlane: the mount library points nothing
+    assert roi_int(m, lat, lon, p1=1.0).result == M.MAV_RESULT_FAILED  # no such mount
+    m.mav.command_long_send(1, 1, M.MAV_CMD_DO_MOUNT_CONTROL, 0, -45, 0, 0, 0, 0, 0, MAVLINK_TARGETING)
+    assert ack(m, M.MAV_CMD_DO_MOUNT_CONTROL).result == M.MAV_RESULT_FAILED
+    assert recv(m, "GIMBAL_DEVICE_ATTITUDE_STATUS", timeout=1.5) is None
+    bridge = make_bridge(v)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount is False)
+        bridge.fly(turning_plan(), (100.0, 100.0))
+        time.sleep(1.0)
+        assert bridge.gimbal.roi_sent == 0 and "no mount" in bridge.health().note
+    finally:
+        bridge.close()

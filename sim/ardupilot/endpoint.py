@@ -88,7 +88,8 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, MountHandling, ServiceHa
         self.rally_items: list[Item] = []
         self._text_id = 0
         _ = self.params  # the parameter table, and the limits it sets on the autopilot, from the start
-        self.mount = MountDevice(self.gimbal, self.params) if self.gimbal is not None else None
+        self.mount: MountDevice | None = None
+        self._boot_mount()
         self.last_attitude_target_ms: int | None = None
         self.last_attitude_ms: int | None = None  # the stamp of the newest ATTITUDE sent
         self._last_beat_wall = self._last_update_wall = 0.0
@@ -169,12 +170,19 @@ class MavlinkEndpoint(CommandHandling, MissionHandling, MountHandling, ServiceHa
         # SYSID_THISMAV takes effect at boot, into mavlink_system.sysid, a uint8_t: an INT16 of 300 is 44
         self.sysid = self.mav.srcSystem = int(self.params["SYSID_THISMAV"]) % 256
         self.last_attitude_target_ms = self.last_attitude_ms = None  # stamps of the old boot
+        self._boot_mount()  # AP_Mount::init again: MNT1_TYPE as set now, the default mode, no ROI
         mode = self.mode_name
         self.autopilot.reboot(int(self.params["INITIAL_MODE"]), self._x, float(self.params["AIRSPEED_CRUISE"]))
         self.events.reboots.append((round(t, 3), float(gps_gone_s)))
         self.events.modes.append((round(t, 3), self.mode_name, "reboot"))
         log.warning("%s: autopilot rebooted at t=%.1f s (was %s, now %s; GPS time gone for %.1f s)",
                     self.vehicle_id, t, mode, self.mode_name, gps_gone_s)
+
+    def _boot_mount(self) -> None:
+        """The mount as AP_Mount::init makes it at boot: a backend only if MNT1_TYPE is not 0
+        (a reboot-required parameter: a change takes effect here)."""
+        has = self.gimbal is not None and self.params["MNT1_TYPE"] != 0
+        self.mount = MountDevice(self.gimbal, self.params) if has and self.gimbal is not None else None
 
     def mode_changed(self, by: Any) -> None:
         """Record a mode change and announce it at once, as ArduPilot does."""

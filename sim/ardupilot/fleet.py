@@ -123,11 +123,12 @@ class MavlinkFleet:
         self.service()
 
     def _gimbals(self, world: World) -> None:
-        """The camera looks where the mount is (the world's own pointing is the direct fleet's)."""
+        """The camera looks where the mount is (the world's own pointing is the direct fleet's);
+        a gimbal the autopilot does not drive (MNT1_TYPE 0) hangs straight down."""
         for vid, ep in self.endpoints.items():
-            if ep.mount is not None:
+            if ep.gimbal is not None:
                 veh = world.vehicles[vid]
-                veh.tilt_rad, veh.pan_rad = ep.mount.tilt_rad, ep.mount.pan_rad
+                veh.tilt_rad, veh.pan_rad = (ep.mount.tilt_rad, ep.mount.pan_rad) if ep.mount else (0.0, 0.0)
 
     def service(self) -> None:
         for ep in self.endpoints.values():
@@ -138,7 +139,7 @@ class MavlinkFleet:
                 ep.beat()
 
     def counters(self) -> dict[str, dict[str, int]]:
-        return {vid: {**{k: n for k, n in vars(ep.counters).items() if ep.mount is not None or k != "mount_refused"},
+        return {vid: {**{k: n for k, n in vars(ep.counters).items() if ep.gimbal is not None or k != "mount_refused"},
                       **vars(ep.signing.counters), "bank_clips": ep.autopilot.bank_clips,
                       "bank_rate_clips": ep.autopilot.bank_rate_clips, "speed_refused": ep.autopilot.speed_refused,
                       **({"mount_nan_angles": ep.mount.nan_angles} if ep.mount is not None else {})}

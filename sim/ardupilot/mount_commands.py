@@ -1,8 +1,12 @@
 """What a simulated ArduPlane with a gimbal (`sim.ardupilot.mount`) does with the mount's
 MAVLink commands, and the gimbal messages it sends.
 
-Mixed into `sim.ardupilot.endpoint.MavlinkEndpoint` (`mount` is None without a gimbal: then
-every one of these commands is UNSUPPORTED and none of these messages is sent, as before).
+Mixed into `sim.ardupilot.endpoint.MavlinkEndpoint`. A vehicle without a gimbal (`gimbal`
+None) answers every one of these commands UNSUPPORTED and sends none of these messages, as
+before. One with a gimbal but MNT1_TYPE 0 at boot (`mount` None) has the mount library and no
+backend, as ArduPlane then: an ROI for the primary mount is ACCEPTED and points nothing
+(`AP_Mount::set_roi_target` with no backend), the other mount commands are FAILED (`get_primary`
+or `mount_device_from_mavlink_gimbal_id` finds none), and no gimbal message is sent.
 Each answer is ArduPilot master's (libraries/GCS_MAVLink/GCS_Common.cpp, libraries/AP_Mount/):
 - DO_SET_ROI_LOCATION / DO_SET_ROI_NONE (`GCS_MAVLINK::handle_command_do_set_roi_location`):
   param1 (the gimbal device id) infinite: DENIED; a location `location_from_command_t`
@@ -70,7 +74,8 @@ def _device_ok(device_id: float) -> bool | None:
 
 
 class MountHandling:
-    mount: mnt.MountDevice | None
+    gimbal: Any  # kernel.gimbal.Gimbal | None: the vehicle has a gimbal at all
+    mount: mnt.MountDevice | None  # its mount backend (None also with MNT1_TYPE 0)
     home: Any
     mav: Any
     counters: Any
@@ -84,7 +89,7 @@ class MountHandling:
 
     def mount_command(self, cmd: int, p: list[float], frame: int | None, msg: Any, addr: tuple[str, int]) -> bool:
         """Answer a mount command; False if `cmd` is none (or there is no mount: UNSUPPORTED)."""
-        if cmd not in MOUNT_COMMANDS or self.mount is None:
+        if cmd not in MOUNT_COMMANDS or self.gimbal is None:
             return False
         result, why = self._mount_result(cmd, p, frame, msg)
         if result != M.MAV_RESULT_ACCEPTED:
@@ -100,7 +105,6 @@ class MountHandling:
 
     def _mount_result(self, cmd: int, p: list[float], frame: int | None, msg: Any) -> tuple[int, str | None]:
         dev = self.mount
-        assert dev is not None
         ok, failed, denied = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_FAILED, M.MAV_RESULT_DENIED
         p = [float(v) for v in p]
         if cmd in (M.MAV_CMD_DO_SET_ROI_LOCATION, M.MAV_CMD_DO_SET_ROI_NONE):
@@ -115,14 +119,18 @@ class MountHandling:
                 which = _device_ok(p[0])
                 if which is None:
                     return denied, None
-                if not which:
+                if not which or dev is None:
                     return failed, None
+            if dev is None:
+                return ok, None  # the primary mount's: none, so nothing points (MNT1_TYPE 0)
             if loc is None or (loc[0] == 0 and loc[1] == 0 and round(p[6] * 100) == 0):  # not `initialised()`
                 dev.clear_roi()
             else:
                 north, east = global_e7_to_ned(loc[0], loc[1], self.home.lat_deg, self.home.lon_deg)
                 dev.set_roi(north, east, loc[2])
             return ok, None
+        if dev is None:
+            return failed, None  # no backend: `get_primary` / `mount_device_from_mavlink_gimbal_id` find none
         if cmd == M.MAV_CMD_DO_MOUNT_CONTROL:
             return self._mount_control(p, frame)
         if cmd == M.MAV_CMD_DO_MOUNT_CONFIGURE:
