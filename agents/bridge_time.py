@@ -66,9 +66,9 @@ class TimeHandling:
         """At start, and again after a reboot (an autopilot forgets SET_MESSAGE_INTERVAL)."""
         self._streams_asked_at = time.monotonic()
         self.commands.ask_streams(self.cfg.telemetry_hz)
-        gimbal = getattr(self, "gimbal", None)  # (agents.bridge_pointing) its stream again, with the next ROI
+        gimbal = getattr(self, "gimbal", None)  # (agents.bridge_pointing) its stream and ROI again at once
         if gimbal is not None:
-            gimbal.stream_asked = False
+            gimbal.forget()
 
     @property
     def time_valid(self) -> bool:

@@ -161,6 +161,10 @@ class GimbalPointer:
         self.roi_sent += 1
         self._sent = (now, north, east)
 
+    def forget(self) -> None:
+        """The autopilot rebooted: its mount has forgotten the ROI and its stream rate."""
+        self.stream_asked, self._sent = False, None
+
     # -- what the mount reports -------------------------------------------------------
     def on_status(self, msg: Any, now: float, vehicle_yaw_rad: float | None) -> None:
         earth = bool(msg.flags & GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
