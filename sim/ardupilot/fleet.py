@@ -33,6 +33,8 @@ def _held(u: np.ndarray) -> ControlFn:
 
 
 class MavlinkFleet:
+    owns_gimbals = True  # the mounts, commanded over MAVLink, point the cameras (sim.mission)
+
     def __init__(self, scenario: Scenario, options: FleetOptions) -> None:
         if options.ports and len(options.ports) != len(scenario.vehicles):
             raise ValueError(f"{len(options.ports)} MAVLink ports for {len(scenario.vehicles)} vehicles")
