@@ -216,7 +216,7 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
                              "--clock", "realtime", "--speed", "5", "--log-dir", str(tmp_path / "logs")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 300  # a bound: on a busy machine the agent starts late
         agent_pid = None
         while agent_pid is None and time.monotonic() < deadline:
             # this launcher's own child only: another suite on the machine may be running agents too
@@ -225,6 +225,7 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
             pids = [int(p) for p in out.stdout.split()]
             agent_pid = pids[0] if pids else None
             time.sleep(0.2)
+        assert agent_pid is not None, "the launcher started no agent"
         time.sleep(3.0)
         os.kill(agent_pid, signal.SIGKILL)
         _, err = proc.communicate(timeout=600)  # a bound, not a timing: a busy machine is slow
