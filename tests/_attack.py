@@ -3,7 +3,6 @@ simulator and two agents of case 4 started by hand (as on companion computers), 
 attacker's own Zenoh session that publishes well-formed messages once the mission runs."""
 
 import json
-import signal
 import subprocess
 import sys
 import threading
@@ -11,6 +10,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from _procs import stop_all
 
 from cloverleaf.launch import free_port
 from cloverleaf.protocol.codec import decode, encode
@@ -116,13 +116,7 @@ def fly(tmp_path, scenario, attack: Callable[[Forger], None], clock: str = "lock
         for vid, p in zip(("uav1", "uav2"), procs[1:], strict=True):
             codes[vid] = p.wait(timeout=60)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                try:
-                    p.wait(timeout=15)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+        stop_all(procs)
     summary = summarize(load_record(record))
     summary["exit_codes"] = codes
     summary["wall_total_s"] = time.monotonic() - start

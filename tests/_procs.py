@@ -3,6 +3,8 @@ child inherits it, orphans included; other cloverleaf processes on the machine d
 A detached NLP compiler (and the gcc it runs) is not counted: it is meant to outlive."""
 
 import os
+import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -47,3 +49,16 @@ class Marked:
         while self.processes() and time.monotonic() < deadline:
             time.sleep(0.1)
         return self.processes()
+
+
+def stop_all(procs: list[subprocess.Popen], grace_s: float = 15.0) -> None:
+    """SIGTERM every process still running, then wait for each (killed after `grace_s`)."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()

@@ -11,14 +11,13 @@ each behind its own UDP proxy, realtime on a Zenoh mesh over loopback):
 
 import json
 import math
-import signal
 import socket
 import subprocess
 import sys
 import time
 
 import pytest
-from _procs import Marked
+from _procs import Marked, stop_all
 from _udp_proxy import UdpProxy
 from pymavlink import mavutil
 
@@ -100,14 +99,7 @@ def test_a_deaf_autopilot_and_new_limits_in_a_two_aircraft_mission(scenario_dir,
         for p in procs[1:]:
             p.wait(timeout=30)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_all(procs, grace_s=10)
         for proxy in proxies:
             proxy.close()
     assert MARK.wait_gone(10) == []

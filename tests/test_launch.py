@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from _procs import Marked
+from _procs import Marked, stop_all
 
 from cloverleaf.launch import free_port
 
@@ -93,14 +93,7 @@ def test_agents_meet_through_a_router(scenario_dir, tmp_path):
         procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), *common]))
         assert sim.wait(timeout=180) == 0
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_all(procs, grace_s=10)
     data = json.loads(record.read_text())
     assert data["stats"]["uav1"]["replans"] == 50
     assert wait_gone() == []

@@ -12,24 +12,12 @@ import time
 import uuid
 
 import pytest
-from _procs import Marked
+from _procs import Marked, stop_all
 
 from cloverleaf.launch import free_port
 
 CLI = [sys.executable, "-m", "cloverleaf.cli"]
 MARK = Marked("CLOVERLEAF_TEST_MESH_WAIT")
-
-
-def stop_all(procs):
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    for p in procs:
-        try:
-            p.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
 
 
 def wait_for_text(path, text, proc, timeout_s=120.0):
