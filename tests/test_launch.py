@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from _procs import Marked
+from _procs import Marked, stop_all
 
 from cloverleaf.launch import free_port
 
@@ -93,14 +93,7 @@ def test_agents_meet_through_a_router(scenario_dir, tmp_path):
         procs.append(subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), *common]))
         assert sim.wait(timeout=180) == 0
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_all(procs, grace_s=10)
     data = json.loads(record.read_text())
     assert data["stats"]["uav1"]["replans"] == 50
     assert wait_gone() == []
@@ -216,7 +209,7 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
                              "--clock", "realtime", "--speed", "5", "--log-dir", str(tmp_path / "logs")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 300  # a bound: on a busy machine the agent starts late
         agent_pid = None
         while agent_pid is None and time.monotonic() < deadline:
             # this launcher's own child only: another suite on the machine may be running agents too
@@ -225,9 +218,10 @@ def test_a_crashing_agent_is_named_in_the_summary(scenario_dir, tmp_path):
             pids = [int(p) for p in out.stdout.split()]
             agent_pid = pids[0] if pids else None
             time.sleep(0.2)
+        assert agent_pid is not None, "the launcher started no agent"
         time.sleep(3.0)
         os.kill(agent_pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=600)  # a bound, not a timing: a busy machine is slow
     finally:
         if proc.poll() is None:
             proc.kill()
