@@ -3,19 +3,17 @@ and family E with gimbals; `benchmarks/docs_numbers.py` renders them."""
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.numbers_camera import f3, table  # one table format for docs/numbers.md
 
 RUNS = {"gimbal_case2.json": ("case2_gimbal", 0.95), "gimbal_three_uav_two_targets.json":
         ("three_uav_two_targets_gimbal", 0.90)}
-
-
-def f3(x: Any) -> str:
-    return "—" if x is None else f"{x:.3f}"
-
-
-def table(head: list[str], rows: list[list[str]]) -> list[str]:
-    return [f"| {' | '.join(head)} |", f"|{'---|' * len(head)}", *(f"| {' | '.join(r)} |" for r in rows), ""]
 
 
 def gimbal_runs(res: dict[str, Any]) -> list[str]:
