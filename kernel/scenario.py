@@ -148,7 +148,7 @@ def _vehicle(t: Table) -> VehicleSpec:
     vid = t.name("id")
     alt = t.num("alt_m", 91.44, positive)
     limits = limits_table(t.table("limits"))
-    camera, gimbal = camera_table(t.table("camera"))
+    camera, gimbal = camera_table(t.table("camera"), alt)
     init = t.table("initial")
     speed_ok = within(limits.speed_min_m_s, limits.speed_max_m_s)
     airframe = t.text("airframe", "kinematic")

@@ -36,8 +36,9 @@ MOUNTS = ("fixed", "gimbal")
 _GIMBAL_KEYS = ("tilt_max_deg", "pan_limits_deg", "rate_max_deg_s", "gsd_max_m")
 
 
-def camera_table(t: Table) -> tuple[Camera, Gimbal | None]:
-    """The pinhole camera, and its gimbal when `mount = "gimbal"` (docs/design.md §14)."""
+def camera_table(t: Table, alt_m: float) -> tuple[Camera, Gimbal | None]:
+    """The pinhole camera, and its gimbal when `mount = "gimbal"` (docs/design.md §14), of a
+    vehicle flying at `alt_m`."""
     d = Camera()
     mount = t.text("mount", "fixed", MOUNTS)
     if mount == "fixed":
@@ -48,13 +49,18 @@ def camera_table(t: Table) -> tuple[Camera, Gimbal | None]:
         raise t.error("pitch_deg", 'is the fixed camera\'s body pitch; a gimbal (mount = "gimbal") is stabilised')
     cam = Camera(**{name: t.num(name, getattr(d, name), positive) for name in Camera.names() if name != "pitch_rad"},
                  pitch_rad=math.radians(t.num("pitch_deg", 0.0, within(-20.0, 20.0))))
-    gimbal = _gimbal(t) if mount == "gimbal" else None
+    gimbal = _gimbal(t, cam, alt_m) if mount == "gimbal" else None
     t.done()
     return cam, gimbal
 
 
-def _gimbal(t: Table) -> Gimbal:
+def _gimbal(t: Table, cam: Camera, alt_m: float) -> Gimbal:
     d = Gimbal()
+    gsd = t.num("gsd_max_m", d.gsd_max_m, positive)
+    if gsd * cam.focal_px <= alt_m:  # even straight down the target is too far to resolve: it is never seen
+        raise t.error("gsd_max_m", f"gives a resolution range of {gsd * cam.focal_px:.3g} m (gsd_max_m x focal_px), "
+                                   f"not beyond the vehicle's altitude {alt_m:g} m: the camera would never see "
+                                   f"the target, got {gsd!r}")
     t.used.add("pan_limits_deg")
     pan = t.data.get("pan_limits_deg", [math.degrees(d.pan_min_rad), math.degrees(d.pan_max_rad)])
     if not (isinstance(pan, list) and len(pan) == 2 and all(
@@ -67,7 +73,7 @@ def _gimbal(t: Table) -> Gimbal:
         tilt_max_rad=math.radians(t.num("tilt_max_deg", math.degrees(d.tilt_max_rad), within(0.0, 90.0))),
         pan_min_rad=math.radians(lo), pan_max_rad=math.radians(hi),
         rate_max_rad_s=math.radians(t.num("rate_max_deg_s", math.degrees(d.rate_max_rad_s), within(1.0, 1000.0))),
-        gsd_max_m=t.num("gsd_max_m", d.gsd_max_m, positive),
+        gsd_max_m=gsd,
     )
 
 

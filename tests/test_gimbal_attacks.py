@@ -1,0 +1,78 @@
+"""Wrong-but-well-formed inputs to the gimbal (docs/design.md §14): scenario keys, forged
+plans on the mesh, and what a MAVLink mount or ground station may say. Each is refused by
+name, counted and dropped, or has a documented meaning; none crashes or points a camera
+where it must not."""
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.gimbal import Gimbal, gimbal_aim, gimbal_follow, ground_reach_m
+from cloverleaf.kernel.gimbal_surrogate import gimbal_view_surrogate
+from cloverleaf.kernel.models import Camera, Surrogate
+from cloverleaf.kernel.scenario import ScenarioError, parse_scenario
+
+BASE = """
+duration_s = 10.0
+[[vehicles]]
+id = "uav1"
+ALT
+initial = { north_m = 0.0, east_m = 0.0, speed_m_s = 20.0 }
+CAMERA
+[[targets]]
+id = "tgt1"
+"""
+
+
+def parse(camera: str, alt: str = ""):
+    text = BASE.replace("CAMERA", camera).replace("ALT", alt)
+    return parse_scenario(tomllib.loads(text), "g.toml", scheme_names())
+
+
+# -- scenario keys ----------------------------------------------------------------------
+@pytest.mark.parametrize("camera, field, problem", [
+    ('camera = { mount = "gimbal", tilt_max_deg = nan }', "tilt_max_deg", "finite"),
+    ('camera = { mount = "gimbal", tilt_max_deg = -5.0 }', "tilt_max_deg", "within"),
+    ('camera = { mount = "gimbal", tilt_max_deg = 90.5 }', "tilt_max_deg", "within"),
+    ('camera = { mount = "gimbal", pan_limits_deg = [-190, 190] }', "pan_limits_deg", "-180"),
+    ('camera = { mount = "gimbal", pan_limits_deg = [10, 10] }', "pan_limits_deg", "min < max"),
+    ('camera = { mount = "gimbal", pan_limits_deg = [0, nan] }', "pan_limits_deg", "two numbers"),
+    ('camera = { mount = "gimbal", rate_max_deg_s = -30.0 }', "rate_max_deg_s", "within"),
+    ('camera = { mount = "gimbal", gsd_max_m = 0.0 }', "gsd_max_m", "> 0"),
+    # a resolution range (gsd x focal) below the altitude: the camera could never see the target
+    ('camera = { mount = "gimbal", gsd_max_m = 1e-300 }', "gsd_max_m", "never see"),
+    ('camera = { mount = "gimbal", gsd_max_m = 0.04 }', "gsd_max_m", "altitude 91.44"),
+    ('camera = { mount = "Gimbal" }', "mount", "must be one of"),
+    ('camera = { mount = "fixed", rate_max_deg_s = 30.0 }', "rate_max_deg_s", 'needs mount = "gimbal"'),
+    ('camera = { mount = "fixed", pan_limits_deg = [-90, 90] }', "pan_limits_deg", 'needs mount = "gimbal"'),
+])
+def test_wrong_gimbal_keys_are_refused_by_name(camera, field, problem):
+    with pytest.raises(ScenarioError) as err:
+        parse(camera)
+    assert f"vehicles[0].camera.{field}" in str(err.value) and problem in str(err.value)
+
+
+def test_the_resolution_range_is_checked_at_the_vehicles_own_altitude():
+    # 0.05 m/px resolves 103 m: above 91.44 m (the default altitude), not above 150 m
+    assert parse('camera = { mount = "gimbal", gsd_max_m = 0.05 }').vehicles[0].gimbal.gsd_max_m == 0.05
+    with pytest.raises(ScenarioError, match="gsd_max_m.*altitude 150"):
+        parse('camera = { mount = "gimbal", gsd_max_m = 0.05 }', alt="alt_m = 150.0")
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 90.0])
+def test_tilt_limits_at_the_ends_have_a_meaning(tilt_deg):
+    """0: a stabilised camera that only looks straight down; 90: one that reaches the horizon.
+    Both plan with finite costs and aim within their limits."""
+    g = parse(f'camera = {{ mount = "gimbal", tilt_max_deg = {tilt_deg} }}').vehicles[0].gimbal
+    assert g.tilt_max_rad == pytest.approx(math.radians(tilt_deg))
+    x = np.array([300.0, 40.0, 20.0, 0.3])
+    j = gimbal_view_surrogate(x, 91.44, np.array([0.0, 0.0]), Camera(), g, Surrogate())
+    assert np.isfinite(j)
+    tilt, pan = gimbal_aim(x[:2], 91.44, 0.3, np.array([0.0, 0.0]), g)
+    assert 0.0 <= float(tilt) <= g.tilt_max_rad + 1e-12 and np.isfinite(pan)
+    tilt2, _ = gimbal_follow(0.0, 0.0, tilt, pan, 0.1, g)
+    assert 0.0 <= float(tilt2) <= g.tilt_max_rad + 1e-12
+    assert ground_reach_m(91.44, Camera(), g) > 0.0
