@@ -49,6 +49,9 @@ class Bounds:
     target_speed_max_m_s: float
     bank_max_rad: float = math.pi / 2
     alt_max_m: float = 20_000.0
+    # each vehicle's camera and gimbal as its plans carry them (Camera.pack(), Gimbal.pack() or
+    # () for a fixed camera); empty: not checked
+    cameras: tuple[tuple[str, tuple[float, ...], tuple[float, ...]], ...] = ()
 
     @staticmethod
     def for_scenario(scenario: Scenario) -> Bounds:
@@ -67,7 +70,9 @@ class Bounds:
         radius = max(starts, default=0.0) + (max(vmax, target_max) + wind) * (scenario.duration_s + BEHIND_S) + 5000.0
         return Bounds(team=tuple(v.id for v in scenario.vehicles), targets=tuple(t.id for t in scenario.targets),
                       duration_s=scenario.duration_s, replan_s=scenario.planner.replan_s, step_s=scenario.step_s,
-                      radius_m=radius, airspeed_max_m_s=2.0 * vmax + wind, target_speed_max_m_s=target_max)
+                      radius_m=radius, airspeed_max_m_s=2.0 * vmax + wind, target_speed_max_m_s=target_max,
+                      cameras=tuple((v.id, v.camera.pack(), v.gimbal.pack() if v.gimbal is not None else ())
+                                    for v in scenario.vehicles))
 
 
 class Door:
@@ -182,9 +187,18 @@ class Door:
             return "altitude beyond the mission's"
         if msg.cycle > b.duration_s / b.replan_s + 1 or msg.round > 1000:
             return "cycle beyond the mission's"
+        if self._camera(msg):
+            return "camera not the sender's"  # peers would credit it with another camera's view
         if msg.aim and (self._where(msg.aim[0], msg.aim[1]) or math.hypot(msg.aim[2], msg.aim[3]) > WIND_MAX_M_S):
             return "gimbal aim beyond the mission's reach"  # the simulated gimbal would point there
         return self._wind(msg.wind_ne_m_s) or self._covariances(msg.estimate_cov)
+
+    def _camera(self, msg: PlanMsg) -> bool:
+        """Whether the plan's camera or gimbal differs from the sender's in the scenario."""
+        for vid, camera, gimbal in self.bounds.cameras:
+            if vid == msg.sender:
+                return not (_same(msg.camera, camera) and _same(msg.gimbal, gimbal))
+        return False
 
     def _covariances(self, covs: tuple[tuple[str, tuple[float, float, float]], ...]) -> str | None:
         """An estimate's covariance is of a target of the mission, a covariance (symmetric,
@@ -211,3 +225,7 @@ class Door:
         if last is not None and not last <= msg.cycle <= last + 1:
             return "tick cycle not the next one"
         return None
+
+
+def _same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return len(a) == len(b) and all(math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-12) for x, y in zip(a, b, strict=True))

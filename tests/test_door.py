@@ -5,14 +5,23 @@ import dataclasses
 
 import numpy as np
 import pytest
-from _messages import samples
+from _messages import samples as _samples
 
 from cloverleaf.coordinator import scheme_names
+from cloverleaf.kernel.models import Camera
 from cloverleaf.kernel.scenario import load_scenario
 from cloverleaf.protocol.codec import encode
 from cloverleaf.protocol.door import Bounds, Door
 from cloverleaf.protocol.inbox import Inbox
 from cloverleaf.protocol.keys import Keys
+
+
+def samples():
+    """The messages of `_messages`, the plan with the scenario's exact camera (the door
+    compares a plan's camera with the sender's)."""
+    s = _samples()
+    s["plan"] = dataclasses.replace(s["plan"], camera=Camera().pack())
+    return s
 
 
 @pytest.fixture(scope="module")
@@ -150,9 +159,10 @@ def test_a_status_counting_more_commands_than_a_link_can_send_is_refused(bounds)
         "status counts more commands than a link can send"
 
 
-def test_a_gimbal_aim_beyond_the_mission_is_refused(bounds):
+def test_a_gimbal_aim_beyond_the_mission_is_refused(scenario_dir):
     from cloverleaf.kernel.gimbal import Gimbal
 
+    bounds = Bounds.for_scenario(load_scenario(scenario_dir / "case4_gimbal.toml", scheme_names()))
     plan = dataclasses.replace(samples()["plan"], gimbal=Gimbal().pack())
 
     def aim(*a):

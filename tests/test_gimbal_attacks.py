@@ -76,3 +76,62 @@ def test_tilt_limits_at_the_ends_have_a_meaning(tilt_deg):
     tilt2, _ = gimbal_follow(0.0, 0.0, tilt, pan, 0.1, g)
     assert 0.0 <= float(tilt2) <= g.tilt_max_rad + 1e-12
     assert ground_reach_m(91.44, Camera(), g) > 0.0
+
+
+# -- forged plans on the mesh -----------------------------------------------------------
+def _plan_and_door(scenario_dir, name):
+    import dataclasses
+
+    from _messages import samples
+
+    from cloverleaf.kernel.scenario import load_scenario
+    from cloverleaf.protocol.door import Bounds, Door
+
+    s = load_scenario(scenario_dir / f"{name}.toml", scheme_names())
+    v = s.vehicles[0]
+    plan = dataclasses.replace(samples()["plan"], sender=v.id, camera=v.camera.pack(),
+                               gimbal=v.gimbal.pack() if v.gimbal is not None else ())
+    return plan, Door(Bounds.for_scenario(s), lambda: 10.0)
+
+
+def test_a_gimbal_claimed_for_a_fixed_camera_is_refused(scenario_dir):
+    """Peers would credit the aircraft with a pointed camera's reach and leave it the target."""
+    import dataclasses
+
+    plan, door = _plan_and_door(scenario_dir, "case4")
+    assert door.admit(plan)
+    assert not door.admit(dataclasses.replace(plan, gimbal=Gimbal().pack(), aim=(0.0, 0.0, 0.0, 0.0)))
+    assert door.refused["camera not the sender's"] == 1
+
+
+def test_another_vehicles_gimbal_limits_or_camera_are_refused(scenario_dir):
+    import dataclasses
+
+    plan, door = _plan_and_door(scenario_dir, "case4_gimbal")
+    assert door.admit(plan)
+    wide = dataclasses.replace(Gimbal.unpack(plan.gimbal), tilt_max_rad=math.radians(89.0), gsd_max_m=5.0)
+    for forged in (dataclasses.replace(plan, gimbal=wide.pack()),  # a wider gimbal than its own
+                   dataclasses.replace(plan, gimbal=()),  # a gimballed vehicle claiming a fixed camera
+                   dataclasses.replace(plan, camera=(2048.0, 1536.0, 500.0, 0.0))):  # a wide-angle lens
+        assert not door.admit(forged)
+    assert door.refused["camera not the sender's"] == 3
+
+
+def test_an_aim_at_the_far_edge_of_the_mission_points_no_further_than_the_limits(scenario_dir):
+    """A plausible lie (as a forged position is): admitted; the simulator points the sender's
+    own gimbal (the scenario's, not the message's) there, within its tilt limit, and peers
+    credit it with the target nearest that aim only."""
+    import dataclasses
+
+    from cloverleaf.kernel.plan import TargetTrack
+
+    plan, door = _plan_and_door(scenario_dir, "case4_gimbal")
+    far = 0.99 * door.bounds.radius_m
+    forged = dataclasses.replace(plan, aim=(far, 0.0, 0.0, 0.0))
+    assert door.admit(forged)
+    p = forged.to_plan()
+    g = Gimbal.unpack(plan.gimbal)
+    tilt, _ = gimbal_aim(np.array([0.0, 0.0]), 91.44, 0.0, np.array(p.aim_at(12.0)), g)
+    assert float(tilt) == pytest.approx(g.tilt_max_rad)
+    near, away = TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0), TargetTrack((far - 100.0, 0.0), (0.0, 0.0), 0.0)
+    assert [p.watches(j, [near, away]) for j in (0, 1)] == [False, True]
