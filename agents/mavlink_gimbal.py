@@ -22,7 +22,8 @@ What ArduPlane accepts (docs/mavlink.md §1, checked in ArduPilot's GCS_Common.c
 - GIMBAL_DEVICE_ATTITUDE_STATUS (ArduPlane's EXTRA3 group; asked for at the telemetry rate
   once a mount is known): its quaternion (roll, earth-frame pitch, yaw in the vehicle frame
   unless the YAW_IN_EARTH_FRAME flag says otherwise) gives the tilt and pan the camera has.
-  A report with a NaN or non-unit quaternion is dropped and counted (`gimbal_bad`).
+  A report with a NaN or non-unit quaternion, of another mount (gimbal_device_id 2..6), or
+  with contradictory frame flags is dropped and counted (`gimbal_bad`).
 """
 
 from __future__ import annotations
@@ -46,7 +47,10 @@ PARAMS = ("MNT1_TYPE", "MNT1_PITCH_MIN", "MNT1_PITCH_MAX", "MNT1_YAW_MIN", "MNT1
 ASK_EVERY_S = (1.0, 10.0)  # until MNT1_TYPE answers (ten times), then every param refresh
 # MAVLink 2 only, so not in the MAVLink 1 dialect `M` is bound to before a link upgrades itself
 MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS = 285
+GIMBAL_DEVICE_FLAGS_YAW_LOCK = 16
+GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME = 32
 GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME = 64
+PRIMARY_DEVICE_ID = 1  # ArduPilot reports mount instance i as gimbal_device_id i + 1
 
 
 @dataclass(frozen=True)
@@ -167,11 +171,20 @@ class GimbalPointer:
 
     # -- what the mount reports -------------------------------------------------------
     def on_status(self, msg: Any, now: float, vehicle_yaw_rad: float | None) -> None:
-        earth = bool(msg.flags & GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
-        if earth and vehicle_yaw_rad is None:
-            return  # an earth-frame yaw needs the vehicle's
+        """A GIMBAL_DEVICE_ATTITUDE_STATUS from the autopilot (the link keeps only its own
+        system and component): the primary mount's (gimbal_device_id 1, or 0 from a sender
+        without the extension field), its yaw's frame from the flags as the message defines
+        it. Another mount's report, both frame flags at once, an earth-frame yaw before the
+        vehicle's is known, or a quaternion no attitude has: dropped and counted."""
+        flags = int(msg.flags)
+        in_vehicle, in_earth = bool(flags & GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME), \
+            bool(flags & GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
+        earth = in_earth or (not in_vehicle and bool(flags & GIMBAL_DEVICE_FLAGS_YAW_LOCK))  # (the legacy rule)
         q = [float(v) for v in msg.q]
-        got = quaternion_to_mount((q[0], q[1], q[2], q[3]), earth, vehicle_yaw_rad or 0.0) if len(q) == 4 else None
+        got = None
+        if int(getattr(msg, "gimbal_device_id", 0)) in (0, PRIMARY_DEVICE_ID) and not (in_vehicle and in_earth) \
+                and not (earth and vehicle_yaw_rad is None) and len(q) == 4:
+            got = quaternion_to_mount((q[0], q[1], q[2], q[3]), earth, vehicle_yaw_rad or 0.0)
         if got is None:
             self.bad += 1
             return

@@ -135,3 +135,56 @@ def test_an_aim_at_the_far_edge_of_the_mission_points_no_further_than_the_limits
     assert float(tilt) == pytest.approx(g.tilt_max_rad)
     near, away = TargetTrack((0.0, 0.0), (0.0, 0.0), 0.0), TargetTrack((far - 100.0, 0.0), (0.0, 0.0), 0.0)
     assert [p.watches(j, [near, away]) for j in (0, 1)] == [False, True]
+
+
+# -- what the MAVLink mount reports -------------------------------------------------------
+def _pointer():
+    from cloverleaf.agents.mavlink_gimbal import GimbalPointer
+    from cloverleaf.kernel.config import Fence
+
+    class Cmds:
+        def __init__(self):
+            self.sent = []
+
+        def command_int(self, *a):
+            self.sent.append(("int", *a))
+
+        def command_long(self, *a):
+            self.sent.append(("long", *a))
+
+    return GimbalPointer("uav1", Cmds(), 40.0, -77.0, Fence(), 10.0)
+
+
+def _status(q, flags=32, device=1, t_ms=1000):
+    from pymavlink.dialects.v20 import ardupilotmega as M2
+
+    nan = float("nan")
+    return M2.MAVLink(None).gimbal_device_attitude_status_encode(0, 0, t_ms, flags, list(q), nan, nan, nan, 0,
+                                                                 nan, nan, device)
+
+
+def test_a_status_of_another_mount_or_with_contradictory_frames_is_dropped_and_counted():
+    from cloverleaf.protocol.mavlink.units import mount_quaternion
+
+    g = _pointer()
+    q = mount_quaternion(0.7, -0.4)
+    g.on_status(_status(q), 1.0, 0.3)
+    assert g.reports == 1 and g.report.tilt_rad == pytest.approx(0.7)
+    g.on_status(_status(mount_quaternion(1.2, 1.0), device=2), 1.1, 0.3)  # MNT2's: not the camera pointed
+    g.on_status(_status(mount_quaternion(1.2, 1.0), flags=32 | 64), 1.2, 0.3)  # vehicle and earth frame at once
+    g.on_status(_status(mount_quaternion(1.2, 1.0), flags=64), 1.3, None)  # earth frame, no vehicle yaw yet
+    assert g.bad == 3 and g.reports == 1 and g.report.tilt_rad == pytest.approx(0.7)  # was: taken, or not counted
+    # neither frame flag: the message's legacy rule, YAW_LOCK means earth frame
+    g.on_status(_status(mount_quaternion(0.7, 1.0), flags=16), 1.4, 0.3)
+    assert g.report.pan_rad == pytest.approx(0.7)
+    g.on_status(_status(mount_quaternion(0.7, 1.0), flags=0), 1.5, 0.3)
+    assert g.report.pan_rad == pytest.approx(1.0)
+
+
+def test_a_slightly_non_unit_quaternion_is_normalised_a_far_one_dropped():
+    from cloverleaf.protocol.mavlink.units import mount_quaternion, quaternion_to_mount
+
+    q = np.array(mount_quaternion(0.9, 0.5))
+    assert quaternion_to_mount(tuple(1.04 * q)) == (pytest.approx(0.9), pytest.approx(0.5))  # was: 0.83, 0.55
+    for bad in (2.0 * q, 0.5 * q, (float("nan"), 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0)):
+        assert quaternion_to_mount(tuple(bad)) is None

@@ -85,10 +85,12 @@ def quaternion_to_mount(q: tuple[float, float, float, float], yaw_in_earth_frame
                         vehicle_yaw_rad: float = 0.0) -> tuple[float, float] | None:
     """(tilt from nadir, pan from the nose) of a reported mount attitude (ZYX Euler, as
     ArduPilot's `Quaternion::to_euler`); None for a quaternion no attitude has (non-finite,
-    or far from unit length). At nadir the pan is not in the quaternion (any value may come back)."""
-    if not all(math.isfinite(v) for v in q) or abs(sum(v * v for v in q) - 1.0) > 0.1:
+    or far from unit length; one near it is normalised, float32 rounding is not an attitude).
+    At nadir the pan is not in the quaternion (any value may come back)."""
+    norm2 = sum(v * v for v in q)
+    if not all(math.isfinite(v) for v in q) or abs(norm2 - 1.0) > 0.1:
         return None
-    w, x, y, z = q
+    w, x, y, z = (v / math.sqrt(norm2) for v in q)
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     if yaw_in_earth_frame:
