@@ -14,7 +14,7 @@ from typing import Any
 
 from cloverleaf.agents.config import BridgeConfig
 from cloverleaf.agents.mavlink_gimbal import GimbalPointer
-from cloverleaf.protocol.mavlink.connection import M
+from cloverleaf.protocol.mavlink.connection import ONBOARD_COMPONENT, M
 from cloverleaf.protocol.mavlink.units import ned_to_global_e7
 
 log = logging.getLogger(__name__)
@@ -35,7 +35,7 @@ class Pointing:
     def _init_pointing(self) -> None:
         cfg = self.cfg
         self.gimbal = GimbalPointer(cfg.vehicle_id, self.commands, cfg.home_lat_deg, cfg.home_lon_deg, cfg.fence,
-                                    cfg.telemetry_hz, cfg.param_refresh_s)
+                                    cfg.telemetry_hz, cfg.param_refresh_s, (cfg.sysid, ONBOARD_COMPONENT))
 
     def _point_camera(self, now: float) -> None:
         """The mount at the estimate, if due (the reader loop calls this, and each plan)."""

@@ -186,6 +186,8 @@ class MavlinkBridge(TimeHandling, Pointing):
                 self.gimbal.on_param(str(msg.param_id), float(msg.param_value))
         elif kind == "GIMBAL_DEVICE_ATTITUDE_STATUS":
             self.gimbal.on_status(msg, now, self._att[0].yaw_rad if self._att is not None else None)
+        elif kind == "GIMBAL_MANAGER_STATUS":
+            self.gimbal.on_manager_status(msg)
         elif kind == "STATUSTEXT":
             log.warning("%s autopilot: %s", self.cfg.vehicle_id, msg.text)
 

@@ -19,6 +19,16 @@ What ArduPlane accepts (docs/mavlink.md §1, checked in ArduPilot's GCS_Common.c
   no answer: not every build has a mount) means no mount — ArduPlane would still ACCEPT the
   ROI and point nothing, so the bridge sends none and says so. The limits are logged as
   the reach of the camera (tilt = pitch + 90°).
+- the gimbal manager's primary control (gimbal protocol v2): before its first ROI the bridge
+  takes it (MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, param1/2 -2: "the sender") and asks for
+  GIMBAL_MANAGER_STATUS every `STATUS_EVERY_S`. ArduPilot only records who has control
+  (`handle_command_do_gimbal_manager_configure`) and obeys the last pointing command from
+  anyone, so a ground station that takes control (QGroundControl does, before it points)
+  would otherwise lose the camera to the bridge's next ROI within `ROI_REFRESH_S`: while the
+  status names another controller the bridge sends no ROI, counts it (`gimbal_yielded`)
+  and says so; when control is released (0/0) it takes it again and points. A ground
+  station's ROI or DO_SET_ROI_NONE without taking control is overridden by the next ROI, as
+  before (nothing on the link says someone else pointed the mount).
 - GIMBAL_DEVICE_ATTITUDE_STATUS (ArduPlane's EXTRA3 group; asked for at the telemetry rate
   once a mount is known): its quaternion (roll, earth-frame pitch, yaw in the vehicle frame
   unless the YAW_IN_EARTH_FRAME flag says otherwise) gives the tilt and pan the camera has.
@@ -47,6 +57,9 @@ PARAMS = ("MNT1_TYPE", "MNT1_PITCH_MIN", "MNT1_PITCH_MAX", "MNT1_YAW_MIN", "MNT1
 ASK_EVERY_S = (1.0, 10.0)  # until MNT1_TYPE answers (ten times), then every param refresh
 # MAVLink 2 only, so not in the MAVLink 1 dialect `M` is bound to before a link upgrades itself
 MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS = 285
+MSG_ID_GIMBAL_MANAGER_STATUS = 281
+CMD_DO_GIMBAL_MANAGER_CONFIGURE = 1001
+STATUS_EVERY_S = 1.0
 GIMBAL_DEVICE_FLAGS_YAW_LOCK = 16
 GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME = 32
 GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME = 64
@@ -63,8 +76,9 @@ class GimbalReport:
 
 class GimbalPointer:
     def __init__(self, vehicle_id: str, commands: Any, home_lat_deg: float, home_lon_deg: float, fence: Fence,
-                 telemetry_hz: float, refresh_s: float = 10.0) -> None:
+                 telemetry_hz: float, refresh_s: float = 10.0, own_ids: tuple[int, int] = (0, 0)) -> None:
         self.vehicle_id, self.commands, self.fence = vehicle_id, commands, fence
+        self.own_ids = own_ids  # the bridge's (system, component): the controller it claims to be
         self.home = (home_lat_deg, home_lon_deg)
         self.telemetry_hz, self.refresh_s = telemetry_hz, refresh_s
         self.values: dict[str, float] = {}
@@ -75,7 +89,9 @@ class GimbalPointer:
         self._velocity = (0.0, 0.0)
         self._sent: tuple[float, float, float] | None = None  # (monotonic, north, east) of the last ROI
         self.report: GimbalReport | None = None
-        self.roi_sent = self.roi_refused = self.reports = self.bad = 0
+        self.roi_sent = self.roi_refused = self.reports = self.bad = self.yielded = 0
+        self.claimed = False  # primary control asked for (again after a release or a reboot)
+        self.controller: tuple[int, int] | None = None  # another controller that has the camera
         self._said: set[str] = set()
 
     # -- the autopilot's mount parameters --------------------------------------------
@@ -145,6 +161,13 @@ class GimbalPointer:
             self.stream_asked = True
             self.commands.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS,
                                        1e6 / self.telemetry_hz)
+            self.commands.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, MSG_ID_GIMBAL_MANAGER_STATUS,
+                                       1e6 * STATUS_EVERY_S)
+        if self.controller is not None:
+            return  # a ground station has the camera (on_manager_status)
+        if not self.claimed:
+            self.claimed = True
+            self.commands.command_long(CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1)
         t0, n0, e0 = self._estimate
         ahead = min(max(t_s - t0, 0.0), 5.0)  # carried forward at most 5 s
         north, east = n0 + self._velocity[0] * ahead, e0 + self._velocity[1] * ahead
@@ -166,8 +189,27 @@ class GimbalPointer:
         self._sent = (now, north, east)
 
     def forget(self) -> None:
-        """The autopilot rebooted: its mount has forgotten the ROI and its stream rate."""
-        self.stream_asked, self._sent = False, None
+        """The autopilot rebooted: its mount has forgotten the ROI, its stream rates and who
+        had control."""
+        self.stream_asked, self._sent, self.claimed, self.controller = False, None, False, None
+
+    def on_manager_status(self, msg: Any) -> None:
+        """GIMBAL_MANAGER_STATUS of the primary mount: who has primary control."""
+        if int(msg.gimbal_device_id) not in (0, PRIMARY_DEVICE_ID):
+            return
+        who = (int(msg.primary_control_sysid), int(msg.primary_control_compid))
+        if who in ((0, 0), self.own_ids):
+            if self.controller is not None:
+                log.warning("%s: the camera's control released by system %d component %d: pointing it again",
+                            self.vehicle_id, *self.controller)
+                self.claimed, self._sent = False, None  # take it again, and point at once
+            self.controller = None
+            return
+        if self.controller != who:
+            self.yielded += 1
+            log.warning("%s: system %d component %d has taken the camera (gimbal manager primary control): "
+                        "not pointing it", self.vehicle_id, *who)
+        self.controller = who
 
     # -- what the mount reports -------------------------------------------------------
     def on_status(self, msg: Any, now: float, vehicle_yaw_rad: float | None) -> None:
@@ -194,6 +236,9 @@ class GimbalPointer:
     def note(self, now: float) -> str:
         if self.has_mount is False:
             return "the autopilot has no mount (MNT1_TYPE 0): camera not pointed"
+        if self.controller is not None:
+            sysid, compid = self.controller
+            return f"the camera is controlled by system {sysid} component {compid}: not pointed"
         if self.roi_sent and (self.report is None or now - self.report.t_wall > REPORT_STALE_S):
             return "the mount reports no attitude (GIMBAL_DEVICE_ATTITUDE_STATUS)"
         return ""
@@ -203,7 +248,7 @@ class GimbalPointer:
         if not self.has_mount and not self.roi_refused:
             return ()
         return (("roi_sent", self.roi_sent), ("roi_refused", self.roi_refused), ("gimbal_reports", self.reports),
-                ("gimbal_bad", self.bad))
+                ("gimbal_bad", self.bad), ("gimbal_yielded", self.yielded))
 
     def _say_once(self, key: str, level: int, fmt: str, *args: object) -> None:
         if key not in self._said:

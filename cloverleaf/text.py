@@ -63,6 +63,7 @@ def format_summary(summary: dict[str, Any]) -> str:
               for vid, c in summary.get("commands", {}).items()]
     lines += [f"  {vid} camera mount: ROI sent {c['roi_sent']}, not sent (beyond the fence) {c.get('roi_refused', 0)}, "
               f"attitude reports {c.get('gimbal_reports', 0)} ({c.get('gimbal_bad', 0)} dropped)"
+              + (f", yielded to a ground station {c['gimbal_yielded']}" if c.get("gimbal_yielded") else "")
               for vid, c in summary.get("commands", {}).items() if "roi_sent" in c]
     lines += _vehicle_lines(summary.get("mesh", {}))
     return "\n".join(lines)

@@ -58,7 +58,7 @@ def test_wrong_gimbal_keys_are_refused_by_name(camera, field, problem):
 def test_the_resolution_range_is_checked_at_the_vehicles_own_altitude():
     # 0.05 m/px resolves 103 m: above 91.44 m (the default altitude), not above 150 m
     assert parse('camera = { mount = "gimbal", gsd_max_m = 0.05 }').vehicles[0].gimbal.gsd_max_m == 0.05
-    with pytest.raises(ScenarioError, match="gsd_max_m.*altitude 150"):
+    with pytest.raises(ScenarioError, match=r"gsd_max_m.*altitude 150"):
         parse('camera = { mount = "gimbal", gsd_max_m = 0.05 }', alt="alt_m = 150.0")
 
 
@@ -188,3 +188,56 @@ def test_a_slightly_non_unit_quaternion_is_normalised_a_far_one_dropped():
     assert quaternion_to_mount(tuple(1.04 * q)) == (pytest.approx(0.9), pytest.approx(0.5))  # was: 0.83, 0.55
     for bad in (2.0 * q, 0.5 * q, (float("nan"), 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0)):
         assert quaternion_to_mount(tuple(bad)) is None
+
+
+# -- a ground station on the same autopilot (real UDP to the simulated ArduPlane) ---------------
+@pytest.fixture
+def gimballed(scenario_dir):
+    from _vehicle import Vehicle
+
+    v = Vehicle(scenario_dir, gimbal=Gimbal())
+    yield v
+    v.close()
+
+
+def test_a_ground_station_that_takes_the_camera_keeps_it_until_it_releases_it(gimballed):
+    """ArduPilot obeys the last pointing command from anyone and only records who has the
+    gimbal manager's primary control; the bridge takes control before it points, and yields
+    while a ground station has it (was: its ROI took the camera back within 5 s)."""
+    import time
+
+    from _vehicle import command, gcs, make_bridge, wait
+    from pymavlink.dialects.v20 import ardupilotmega as M2
+    from test_mavlink_gimbal import roi_commands, turning_plan
+
+    from cloverleaf.agents.mavlink_gimbal import ROI_REFRESH_S
+    from cloverleaf.protocol.mavlink.connection import ONBOARD_COMPONENT
+
+    v = gimballed
+    bridge = make_bridge(v)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
+        bridge.fly(turning_plan(), (250.0, -120.0))
+        assert wait(lambda: v.ep.mount.control == (1, ONBOARD_COMPONENT) and v.ep.mount.roi is not None)
+        m = gcs(v)
+        assert command(m, M2.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1).result == M2.MAV_RESULT_ACCEPTED
+        home = v.scenario.home_lat_deg, v.scenario.home_lon_deg
+        assert command(m, M2.MAV_CMD_DO_SET_ROI_LOCATION, 0, 0, 0, 0, home[0] + 0.001, home[1]).result == \
+            M2.MAV_RESULT_ACCEPTED
+        assert wait(lambda: bridge.gimbal.controller == (250, m.mav.srcComponent))
+        n = len(roi_commands(v))
+        for _ in range(int(ROI_REFRESH_S / 0.5) + 4):  # past the refresh, with a moving estimate
+            bridge.fly(turning_plan(), (250.0 + 10 * _, -120.0))
+            time.sleep(0.5)
+        assert len(roi_commands(v)) == n and v.ep.mount.roi[0] == pytest.approx(111.2, abs=1.0)
+        assert "controlled by system 250" in bridge.health().note
+        assert dict(bridge.health().commands)["gimbal_yielded"] == 1
+        # released: the bridge takes control again and points at once
+        assert command(m, M2.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -3, -3, -1).result == M2.MAV_RESULT_ACCEPTED
+        bridge.fly(turning_plan(), (300.0, -120.0))
+        assert wait(lambda: v.ep.mount.roi is not None and v.ep.mount.roi[0] == pytest.approx(300.0, abs=0.1))
+        assert v.ep.mount.control == (1, ONBOARD_COMPONENT) and bridge.gimbal.controller is None
+        m.close()
+    finally:
+        bridge.close()
