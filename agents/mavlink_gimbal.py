@@ -123,11 +123,23 @@ class GimbalPointer:
                                "" if value else " (none): not pointing the camera")
             elif all(n in self.values for n in PARAMS[1:]):
                 v = self.values
+                if self.limits_wrong():
+                    log.warning("%s: the autopilot's mount limits are the wrong way round (MNT1_PITCH %g..%g, "
+                                "MNT1_YAW %g..%g): ArduPilot then clamps each angle to one end", self.vehicle_id,
+                                v["MNT1_PITCH_MIN"], v["MNT1_PITCH_MAX"], v["MNT1_YAW_MIN"], v["MNT1_YAW_MAX"])
                 log.info("%s: the mount's reach from the autopilot: tilt %.0f°..%.0f° from nadir (MNT1_PITCH %g..%g),"
                          " pan %g°..%g° (MNT1_YAW)", self.vehicle_id, v["MNT1_PITCH_MIN"] + 90,
                          v["MNT1_PITCH_MAX"] + 90, v["MNT1_PITCH_MIN"], v["MNT1_PITCH_MAX"], v["MNT1_YAW_MIN"],
                          v["MNT1_YAW_MAX"])
         return True
+
+    def limits_wrong(self) -> bool:
+        """MNT1_PITCH_MIN above MNT1_PITCH_MAX, or MNT1_YAW_MIN above MNT1_YAW_MAX (a ground
+        station's PARAM_SET may do it mid-flight)."""
+        v = self.values
+        if not all(n in v for n in PARAMS[1:]):
+            return False
+        return v["MNT1_PITCH_MIN"] > v["MNT1_PITCH_MAX"] or v["MNT1_YAW_MIN"] > v["MNT1_YAW_MAX"]
 
     def tilt_max_rad(self) -> float | None:
         """The reach the autopilot allows (MNT1_PITCH_MAX + 90°), if known."""
@@ -236,6 +248,8 @@ class GimbalPointer:
     def note(self, now: float) -> str:
         if self.has_mount is False:
             return "the autopilot has no mount (MNT1_TYPE 0): camera not pointed"
+        if self.limits_wrong():
+            return "the autopilot's mount limits are the wrong way round (MNT1_PITCH/YAW_MIN > MAX)"
         if self.controller is not None:
             sysid, compid = self.controller
             return f"the camera is controlled by system {sysid} component {compid}: not pointed"

@@ -191,6 +191,18 @@ def test_a_slightly_non_unit_quaternion_is_normalised_a_far_one_dropped():
 
 
 # -- a ground station on the same autopilot (real UDP to the simulated ArduPlane) ---------------
+def command(m, cmd, *p):
+    """COMMAND_LONG from the ground station; its ACK (patient: two cores, other jobs)."""
+    from _vehicle import ack
+    from pymavlink.dialects.v20 import ardupilotmega as M2
+
+    while m.recv_match(blocking=False) is not None:
+        pass  # a full socket buffer (telemetry while the test waited) would drop the ACK
+    m.mav.heartbeat_send(M2.MAV_TYPE_GCS, M2.MAV_AUTOPILOT_INVALID, 0, 0, 0)  # still here
+    m.mav.command_long_send(1, 1, cmd, 0, *(list(p) + [0] * (7 - len(p))))
+    return ack(m, cmd, timeout=15.0)
+
+
 @pytest.fixture
 def gimballed(scenario_dir):
     from _vehicle import Vehicle
@@ -206,7 +218,7 @@ def test_a_ground_station_that_takes_the_camera_keeps_it_until_it_releases_it(gi
     while a ground station has it (was: its ROI took the camera back within 5 s)."""
     import time
 
-    from _vehicle import command, gcs, make_bridge, wait
+    from _vehicle import gcs, make_bridge, wait
     from pymavlink.dialects.v20 import ardupilotmega as M2
     from test_mavlink_gimbal import roi_commands, turning_plan
 
@@ -241,3 +253,90 @@ def test_a_ground_station_that_takes_the_camera_keeps_it_until_it_releases_it(gi
         m.close()
     finally:
         bridge.close()
+
+
+def test_after_a_reboot_the_bridge_takes_the_camera_and_points_it_again(scenario_dir):
+    """The rebooted mount has forgotten the ROI, the stream rates and who had control; the
+    autopilot is back in FBWA, and the bridge (--engage) re-engages GUIDED once its clock is
+    re-paired (`tests/test_bridge_reboot.py`), then claims the camera and points it."""
+    import time
+
+    from _vehicle import Vehicle, make_bridge, wait
+    from test_mavlink_gimbal import turning_plan
+
+    from cloverleaf.protocol.mavlink.connection import ONBOARD_COMPONENT
+
+    v = Vehicle(scenario_dir, gimbal=Gimbal(), stamping="ardupilot", boot_s=412.0)  # a reboot steps its clock back
+    bridge = make_bridge(v)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
+        bridge.fly(turning_plan(), (250.0, -120.0))
+        assert wait(lambda: v.ep.mount.control == (1, ONBOARD_COMPONENT) and v.ep.mount.roi is not None)
+        v.paused.set()
+        time.sleep(0.05)
+        v.ep.reboot(gps_gone_s=0.0)
+        v.paused.clear()
+        assert v.ep.mount.roi is None and v.ep.mount.control == (0, 0)
+        for _ in range(240):  # (re-pairing its clock and re-engaging come first)
+            bridge.fly(turning_plan(), (250.0, -120.0))
+            if v.ep.mount.roi is not None and v.ep.mount.control == (1, ONBOARD_COMPONENT):
+                break
+            time.sleep(0.25)
+        assert v.ep.mount.roi is not None and v.ep.mount.roi[0] == pytest.approx(250.0, abs=0.1)
+        assert v.ep.mount.control == (1, ONBOARD_COMPONENT)
+        n = bridge.gimbal.reports
+        assert wait(lambda: bridge.gimbal.reports > n + 5)  # the attitude stream asked for again
+    finally:
+        bridge.close()
+        v.close()
+
+
+def test_mount_limits_set_the_wrong_way_round_or_absurd_mid_flight(gimballed):
+    """A ground station's PARAM_SET: MNT1_PITCH_MIN above MAX, an absurd neutral angle. The
+    simulated mount clamps as ArduPilot's constrain_float does (to one end, never between),
+    stays within its own limits and rate, and the bridge says the limits are wrong."""
+    import time
+
+    from _vehicle import gcs, make_bridge, recv, wait
+    from pymavlink.dialects.v20 import ardupilotmega as M2
+    from test_mavlink_gimbal import turning_plan
+
+    from cloverleaf.sim.ardupilot.mount import MAVLINK_TARGETING, NEUTRAL
+
+    v = gimballed
+    bridge = make_bridge(v, param_refresh_s=1.0)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
+        bridge.fly(turning_plan(), (250.0, -120.0))
+        m = gcs(v)
+        for name, value in ((b"MNT1_PITCH_MIN", -20.0), (b"MNT1_PITCH_MAX", -70.0)):
+            m.mav.param_set_send(1, 1, name, value, M2.MAV_PARAM_TYPE_INT16)
+            assert recv(m, "PARAM_VALUE", cond=lambda p, n=name: p.param_id == n.decode()) is not None
+        assert wait(lambda: "wrong way round" in bridge.health().note)
+        dev = v.ep.mount
+        dev.set_angle_target(-45.0, 0.0, False)  # below MIN (-20): MIN, as constrain_float
+        assert dev.angle.pitch_deg == -20.0 and dev.mode == MAVLINK_TARGETING
+        dev.set_angle_target(-10.0, 0.0, False)  # above MAX (-70): MAX
+        assert dev.angle.pitch_deg == -70.0
+        m.mav.param_set_send(1, 1, b"MNT1_NEUTRAL_Y", 1e30, M2.MAV_PARAM_TYPE_REAL32)
+        assert recv(m, "PARAM_VALUE", cond=lambda p: p.param_id == "MNT1_NEUTRAL_Y") is not None
+        assert command(m, M2.MAV_CMD_DO_MOUNT_CONFIGURE, NEUTRAL).result == M2.MAV_RESULT_ACCEPTED
+        for _ in range(10):
+            time.sleep(0.1)
+            assert 0.0 <= dev.tilt_rad <= Gimbal().tilt_max_rad + 1e-9 and math.isfinite(dev.pan_rad)
+        m.close()
+    finally:
+        bridge.close()
+
+
+def test_mount_limits_are_judged_only_once_all_have_answered():
+    g = _pointer()
+    g.on_param("MNT1_PITCH_MAX", -30.0)  # MIN not yet known: nothing to say
+    assert not g.limits_wrong() and g.note(0.0) == ""
+    for name, value in (("MNT1_PITCH_MIN", -90.0), ("MNT1_YAW_MIN", -180.0), ("MNT1_YAW_MAX", 180.0)):
+        g.on_param(name, value)
+    assert not g.limits_wrong()
+    g.on_param("MNT1_YAW_MIN", 190.0)
+    assert g.limits_wrong() and "wrong way round" in g.note(0.0)

@@ -91,9 +91,10 @@ def test_the_camera_looks_where_the_mount_is_not_where_the_plan_or_command_says(
 
 
 def test_through_the_mount_a_target_beyond_the_resolution_limit_is_not_seen(flown):
-    # 0.02 m per pixel at most: the mount points right at it (as above, where it is seen), but 140+ m
-    # slant range is too far to count
-    scenario, fleet, mission = flown(extra=", gsd_max_m = 0.02")
+    # 0.06 m per pixel at most (a resolution range of 124 m, beyond the 100 m altitude: a scenario
+    # whose camera could never see is refused): the mount points right at it (as above, where it is
+    # seen), but 140+ m slant range is too far to count
+    scenario, fleet, mission = flown(extra=", gsd_max_m = 0.06")
     g = scenario.vehicles[0].gimbal
     assert g.range_max_m(scenario.vehicles[0].camera) < 140.0
     ep = fleet.endpoints["uav1"]

@@ -62,10 +62,14 @@ def mount_specs(g: Gimbal) -> dict[str, Spec]:
 
 
 def _constrain(v: float, lo: float, hi: float) -> tuple[float, bool]:
-    """ArduPilot's constrain_float: NaN becomes the middle (True: it was NaN)."""
+    """ArduPilot's constrain_float: NaN becomes the middle (True: it was NaN); below `lo` is
+    `lo`, above `hi` is `hi`, tested in that order (limits set the wrong way round, lo > hi,
+    give lo or hi, never a value between)."""
     if math.isnan(v):
         return 0.5 * (lo + hi), True
-    return min(max(v, lo), hi), False
+    if v < lo:
+        return lo, False
+    return (hi if v > hi else v), False
 
 
 @dataclass
