@@ -340,3 +340,38 @@ def test_mount_limits_are_judged_only_once_all_have_answered():
     assert not g.limits_wrong()
     g.on_param("MNT1_YAW_MIN", 190.0)
     assert g.limits_wrong() and "wrong way round" in g.note(0.0)
+
+
+def test_a_gimbal_status_from_another_system_or_component_does_not_reach_the_bridge(gimballed):
+    """A ground station, the gimbal's own component (its raw report; the autopilot re-sends
+    the mount's as component 1) and another aircraft: foreign, counted, the report unchanged."""
+    import time
+
+    from _vehicle import make_bridge, wait
+    from pymavlink import mavutil
+
+    from cloverleaf.protocol.mavlink.units import mount_quaternion
+
+    v = gimballed
+    bridge = make_bridge(v)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
+        from test_mavlink_gimbal import turning_plan
+
+        bridge.fly(turning_plan(), (250.0, -120.0))
+        assert wait(lambda: bridge.gimbal.reports >= 3)
+        v.paused.set()  # the vehicle stands and sends nothing: only the forgeries arrive
+        time.sleep(0.2)
+        reports, foreign = bridge.gimbal.reports, bridge.mav.foreign
+        port = bridge.mav.conn.port.getsockname()[1]
+        for src in ((255, 190), (1, 154), (2, 1)):
+            m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=src[0], source_component=src[1])
+            m.mav.gimbal_device_attitude_status_send(0, 0, 5000, 32, list(mount_quaternion(1.5, 3.0)), 0, 0, 0, 0,
+                                                     0, 0, 1)
+            m.close()
+        assert wait(lambda: bridge.mav.foreign >= foreign + 3)
+        assert bridge.gimbal.reports == reports and bridge.gimbal.report.tilt_rad != pytest.approx(1.5)
+        v.paused.clear()
+    finally:
+        bridge.close()
