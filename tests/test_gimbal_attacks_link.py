@@ -183,3 +183,31 @@ def test_a_gimbal_status_from_another_system_or_component_does_not_reach_the_bri
         v.paused.clear()
     finally:
         bridge.close()
+
+
+def test_a_ground_stations_roi_none_without_control_is_overridden_at_the_refresh(gimballed):
+    """DO_SET_ROI_NONE clears the ROI and sends the mount to its default mode, as ArduPilot's
+    `clear_roi_target`; a ground station that did not take control has no claim the bridge can
+    see, so the bridge's next ROI (at the latest after ROI_REFRESH_S) points the camera again."""
+    from _vehicle import gcs, make_bridge, wait
+    from pymavlink.dialects.v20 import ardupilotmega as M2
+    from test_mavlink_gimbal import turning_plan
+
+    from cloverleaf.agents.mavlink_gimbal import ROI_REFRESH_S
+    from cloverleaf.sim.ardupilot.mount import GPS_POINT, NEUTRAL
+
+    v = gimballed
+    bridge = make_bridge(v)
+    try:
+        bridge.start()
+        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
+        bridge.fly(turning_plan(), (250.0, -120.0))
+        assert wait(lambda: v.ep.mount.mode == GPS_POINT)
+        m = gcs(v)
+        assert command(m, M2.MAV_CMD_DO_SET_ROI_NONE).result == M2.MAV_RESULT_ACCEPTED
+        assert v.ep.mount.roi is None and v.ep.mount.mode == NEUTRAL
+        assert wait(lambda: v.ep.mount.mode == GPS_POINT, timeout=ROI_REFRESH_S + 15)
+        assert v.ep.mount.roi[0] == pytest.approx(250.0, abs=0.1) and bridge.gimbal.controller is None
+        m.close()
+    finally:
+        bridge.close()
