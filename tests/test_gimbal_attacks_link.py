@@ -39,7 +39,7 @@ def test_a_ground_station_that_takes_the_camera_keeps_it_until_it_releases_it(gi
 
     from _vehicle import gcs, make_bridge, wait
     from pymavlink.dialects.v20 import ardupilotmega as M2
-    from test_mavlink_gimbal import roi_commands, turning_plan
+    from test_mavlink_gimbal import roi_commands, start_pointing, turning_plan
 
     from cloverleaf.agents.mavlink_gimbal import ROI_REFRESH_S
     from cloverleaf.protocol.mavlink.connection import ONBOARD_COMPONENT
@@ -47,9 +47,7 @@ def test_a_ground_station_that_takes_the_camera_keeps_it_until_it_releases_it(gi
     v = gimballed
     bridge = make_bridge(v)
     try:
-        bridge.start()
-        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
-        bridge.fly(turning_plan(), (250.0, -120.0))
+        start_pointing(bridge)
         assert wait(lambda: v.ep.mount.control == (1, ONBOARD_COMPONENT) and v.ep.mount.roi is not None)
         m = gcs(v)
         assert command(m, M2.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1).result == M2.MAV_RESULT_ACCEPTED
@@ -81,16 +79,14 @@ def test_after_a_reboot_the_bridge_takes_the_camera_and_points_it_again(scenario
     import time
 
     from _vehicle import Vehicle, make_bridge, wait
-    from test_mavlink_gimbal import turning_plan
+    from test_mavlink_gimbal import start_pointing, turning_plan
 
     from cloverleaf.protocol.mavlink.connection import ONBOARD_COMPONENT
 
     v = Vehicle(scenario_dir, gimbal=Gimbal(), stamping="ardupilot", boot_s=412.0)  # a reboot steps its clock back
     bridge = make_bridge(v)
     try:
-        bridge.start()
-        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
-        bridge.fly(turning_plan(), (250.0, -120.0))
+        start_pointing(bridge)
         assert wait(lambda: v.ep.mount.control == (1, ONBOARD_COMPONENT) and v.ep.mount.roi is not None)
         v.paused.set()
         time.sleep(0.05)
@@ -119,16 +115,14 @@ def test_mount_limits_set_the_wrong_way_round_or_absurd_mid_flight(gimballed):
 
     from _vehicle import gcs, make_bridge, recv, wait
     from pymavlink.dialects.v20 import ardupilotmega as M2
-    from test_mavlink_gimbal import turning_plan
+    from test_mavlink_gimbal import start_pointing
 
     from cloverleaf.sim.ardupilot.mount import MAVLINK_TARGETING, NEUTRAL
 
     v = gimballed
     bridge = make_bridge(v, param_refresh_s=1.0)
     try:
-        bridge.start()
-        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
-        bridge.fly(turning_plan(), (250.0, -120.0))
+        start_pointing(bridge)
         m = gcs(v)
         for name, value in ((b"MNT1_PITCH_MIN", -20.0), (b"MNT1_PITCH_MAX", -70.0)):
             m.mav.param_set_send(1, 1, name, value, M2.MAV_PARAM_TYPE_INT16)
@@ -163,11 +157,9 @@ def test_a_gimbal_status_from_another_system_or_component_does_not_reach_the_bri
     v = gimballed
     bridge = make_bridge(v)
     try:
-        bridge.start()
-        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
-        from test_mavlink_gimbal import turning_plan
+        from test_mavlink_gimbal import start_pointing
 
-        bridge.fly(turning_plan(), (250.0, -120.0))
+        start_pointing(bridge)
         assert wait(lambda: bridge.gimbal.reports >= 3)
         v.paused.set()  # the vehicle stands and sends nothing: only the forgeries arrive
         time.sleep(0.2)
@@ -191,7 +183,7 @@ def test_a_ground_stations_roi_none_without_control_is_overridden_at_the_refresh
     see, so the bridge's next ROI (at the latest after ROI_REFRESH_S) points the camera again."""
     from _vehicle import gcs, make_bridge, wait
     from pymavlink.dialects.v20 import ardupilotmega as M2
-    from test_mavlink_gimbal import turning_plan
+    from test_mavlink_gimbal import start_pointing
 
     from cloverleaf.agents.mavlink_gimbal import ROI_REFRESH_S
     from cloverleaf.sim.ardupilot.mount import GPS_POINT, NEUTRAL
@@ -199,9 +191,7 @@ def test_a_ground_stations_roi_none_without_control_is_overridden_at_the_refresh
     v = gimballed
     bridge = make_bridge(v)
     try:
-        bridge.start()
-        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
-        bridge.fly(turning_plan(), (250.0, -120.0))
+        start_pointing(bridge)
         assert wait(lambda: v.ep.mount.mode == GPS_POINT)
         m = gcs(v)
         assert command(m, M2.MAV_CMD_DO_SET_ROI_NONE).result == M2.MAV_RESULT_ACCEPTED

@@ -26,6 +26,13 @@ def turning_plan(t0=0.0) -> Plan:
                 (0.0, 0.0), 91.44)
 
 
+def start_pointing(bridge, aim_ne=(250.0, -120.0)) -> None:
+    """Start the bridge, wait for its state and the mount's answer, fly a turn aimed at `aim_ne`."""
+    bridge.start()
+    assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
+    bridge.fly(turning_plan(), aim_ne)
+
+
 @pytest.fixture
 def gimballed(scenario_dir):
     v = Vehicle(scenario_dir, gimbal=G)
@@ -96,9 +103,7 @@ def test_an_estimate_beyond_the_fence_is_not_sent_and_is_counted(gimballed):
     v = gimballed
     bridge = make_bridge(v, fence=Fence(radius_m=2000.0))
     try:
-        bridge.start()
-        assert wait(lambda: bridge.state() is not None and bridge.gimbal.has_mount)
-        bridge.fly(turning_plan(), (2500.0, 0.0))
+        start_pointing(bridge, (2500.0, 0.0))
         assert wait(lambda: dict(bridge.health().commands).get("roi_refused", 0) >= 1)
         time.sleep(0.5)
         assert roi_commands(v) == [] and v.ep.mount.roi is None
