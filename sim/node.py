@@ -53,7 +53,9 @@ class SimConfig:
     consensus_rounds: int = 2
     plan_timeout_s: float = 10.0  # lockstep: longest wall wait for the cycle's plans
     ready_timeout_s: float = 180.0  # how long to wait for agents at start (first compile)
-    final_status_timeout_s: float = 3.0
+    # the agents' final statuses carry their counts; a busy machine can take seconds to send
+    # them (3 s was once too short in CI). Costs nothing when they come: the wait ends then.
+    final_status_timeout_s: float = 20.0
     wait_for_agents: bool = True  # False: vehicles fly on their own (e.g. for a ground station)
     link: str = "direct"  # the fleet (sim.fleets): "direct" flies the plans; "mavlink" obeys MAVLink commands
     fleet: FleetOptions = field(default_factory=FleetOptions)
@@ -227,6 +229,9 @@ class SimNode:
             self._drain(0.02)
             if self.agents.all_final():
                 break
+        else:
+            late = [v for v in self.agents.expected() if getattr(self.agents.status.get(v), "state", None) != "final"]
+            log.warning("no final status within %.0f s from %s", self.cfg.final_status_timeout_s, ", ".join(late))
         record = self.mission.finish(self.agents.solve_stats(), mission_wall)
         self.fleet.close()
         self.fixes.close()
