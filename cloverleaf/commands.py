@@ -145,7 +145,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from cloverleaf.sim.reporting.summary import summarize
 
     check_outputs(args)
-    check_size(scenario_of(args.scenario, args.scheme), args.clock, args.speed, args.insist)
+    check_size(scenario_of(args.scenario, args.scheme, announce=False), args.clock, args.speed, args.insist)
     faults = tuple(Fault.parse(kind, text) for kind in ("kill", "freeze", "join") for text in getattr(args, kind))
     cfg = LaunchConfig(scenario=args.scenario, scheme=args.scheme, clock=args.clock, speed=args.speed,
                        log_level=args.child_log_level, quiet=args.quiet, timeout_s=args.timeout, link=args.link,

@@ -17,15 +17,17 @@ from cloverleaf.process_settings import AgentSettings, MeshSettings, SimSettings
 log = logging.getLogger("cloverleaf")
 
 
-def scenario_of(path: str, scheme: str | None) -> Any:
-    """The scenario file, under `scheme` if given."""
+def scenario_of(path: str, scheme: str | None, announce: bool = True) -> Any:
+    """The scenario file, under `scheme` if given; `announce`: log the planner settings
+    chosen for what the file left unset (once per command: a second read stays quiet)."""
     from cloverleaf.coordinator import scheme_names
     from cloverleaf.kernel.scenario import load_scenario
 
     if not path:
         raise ScenarioError("no scenario file (give one, or `scenario` in --config)")
     scenario = load_scenario(path, scheme_names())
-    for key, choice in scenario.planner_choices.items():  # what the file left unset, and what was chosen
+    # what the file left unset, and what was chosen
+    for key, choice in scenario.planner_choices.items() if announce else ():
         log.info("%s: planner %s = %g (not set in the file: %s)", scenario.name, key, choice.value, choice.why)
     return scenario.with_scheme(scheme, scheme_names()) if scheme else scenario
 

@@ -90,3 +90,16 @@ def test_case4_wind_without_its_planner_table_hands_over(scenario_dir):
     out = summarize(run_closed_loop(s))
     assert out["planner_choices"]["horizon_s"]["value"] == 30.0
     assert out["coverage"] >= 0.98 and out["overlap"] <= 0.05
+
+
+def test_the_chosen_settings_are_logged_once_per_command(scenario_dir, caplog):
+    """`launch` reads its scenario twice (its size check, then the launch): one set of lines."""
+    from cloverleaf.process_entry import scenario_of
+
+    with caplog.at_level("INFO", logger="cloverleaf"):
+        scenario_of(str(scenario_dir / "case4.toml"), None, announce=False)
+        assert not [r for r in caplog.records if "not set in the file" in r.getMessage()]
+        scenario_of(str(scenario_dir / "case4.toml"), None)
+    said = [r.getMessage() for r in caplog.records if "not set in the file" in r.getMessage()]
+    assert said == ["case4: planner horizon_s = 20 (not set in the file: "
+                    "wind 0.0 m/s is 0.00 of stall speed (below 0.5))"]
