@@ -2,9 +2,11 @@
 the client sends to `port` (udpout:127.0.0.1:PORT), the proxy forwards to the vehicle from
 one socket of its own, and the vehicle's answers go back to the client's last address.
 `drop_up` drops client → vehicle packets, `drop_down` vehicle → client; `up` keeps every
-forwarded client packet as (unix time, bytes) for the test to parse (`sent`); `gps_unix_s`
-is the vehicle's newest SYSTEM_TIME (its GPS time, the mission's clock), 0 before one, and
-`gps_offset_s` the host clock less it at receipt (host time of a GPS time: add it)."""
+forwarded client packet as (unix time, GPS time, bytes) for the test to parse (`sent`);
+`gps_unix_s` is the vehicle's newest SYSTEM_TIME (its GPS time, the mission's clock), 0
+before one, and `gps_now()` that clock now: the newest SYSTEM_TIME carried on by the
+monotonic clock, so that a host clock that jumps (the machine paused and resumed: seen in a
+test run) does not move it."""
 
 import select
 import socket
@@ -26,9 +28,10 @@ class UdpProxy:
         self.drop_up = threading.Event()
         self.drop_down = threading.Event()
         self.dropped_up = 0
-        self.up: list[tuple[float, bytes]] = []
-        self.gps_unix_s = self.gps_offset_s = 0.0
-        self.dropped: list[tuple[float, bytes]] = []
+        self.up: list[tuple[float, float, bytes]] = []
+        self.gps_unix_s = 0.0
+        self._gps_mono = 0.0  # the monotonic clock at the newest SYSTEM_TIME
+        self.dropped: list[tuple[float, float, bytes]] = []
         self._down = mavutil.mavlink.MAVLink(None)
         self._down.robust_parsing = True
         self._stop = threading.Event()
@@ -45,29 +48,33 @@ class UdpProxy:
                     continue
                 if sock is self.front:
                     self.client = addr
+                    stamped = (time.time(), self.gps_now(), data)
                     if self.drop_up.is_set():
                         self.dropped_up += 1
-                        self.dropped.append((time.time(), data))
+                        self.dropped.append(stamped)
                         continue
-                    self.up.append((time.time(), data))
+                    self.up.append(stamped)
                     self.back.sendto(data, self.vehicle)
                 else:
                     for msg in self._down.parse_buffer(data) or []:
                         if msg.get_type() == "SYSTEM_TIME" and msg.time_unix_usec:
-                            self.gps_unix_s = msg.time_unix_usec / 1e6
-                            self.gps_offset_s = time.time() - self.gps_unix_s
+                            self.gps_unix_s, self._gps_mono = msg.time_unix_usec / 1e6, time.monotonic()
                     if self.client is not None and not self.drop_down.is_set():
                         self.front.sendto(data, self.client)
 
-    def sent(self, kind: str, dropped: bool = False) -> list[tuple[float, object]]:
-        """(unix time, message) of every forwarded (or dropped) client message of type `kind`."""
+    def gps_now(self) -> float:
+        return self.gps_unix_s + (time.monotonic() - self._gps_mono) if self.gps_unix_s else 0.0
+
+    def sent(self, kind: str, dropped: bool = False, gps: bool = False) -> list[tuple[float, object]]:
+        """(unix time, message) of every forwarded (or dropped) client message of type `kind`;
+        `gps`: the vehicle's GPS time at its receipt instead (`gps_now`)."""
         parser = mavutil.mavlink.MAVLink(None)
         parser.robust_parsing = True
         out = []
-        for t, data in list(self.dropped if dropped else self.up):
+        for t, t_gps, data in list(self.dropped if dropped else self.up):
             for msg in parser.parse_buffer(data) or []:
                 if msg.get_type() == kind:
-                    out.append((t, msg))
+                    out.append((t_gps if gps else t, msg))
         return out
 
     def close(self) -> None:

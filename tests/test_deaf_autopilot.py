@@ -78,8 +78,8 @@ def test_a_deaf_autopilot_and_new_limits_in_a_two_aircraft_mission(scenario_dir,
                 stdout=subprocess.DEVNULL, stderr=agent_err[vid].open("w")))
         p1, p2 = proxies
 
-        def mission_t():
-            return (max(p1.gps_unix_s, p2.gps_unix_s) or start) - start
+        def mission_t():  # the mission's clock as the vehicles tell it (not the host's: it can jump)
+            return (max(p1.gps_now(), p2.gps_now()) or start) - start
 
         deadline = time.monotonic() + 240
         while mission_t() < DROP_FROM and time.monotonic() < deadline and sim.poll() is None:
@@ -90,11 +90,11 @@ def test_a_deaf_autopilot_and_new_limits_in_a_two_aircraft_mission(scenario_dir,
             time.sleep(0.02)
         gcs_param_set(ports[0], "ROLL_LIMIT_DEG", 20.0)
         gcs_param_set(ports[0], "AIRSPEED_MAX", 22.0)
-        limits_at = time.time()
+        limits_at = mission_t()
         while mission_t() < DROP_TO and time.monotonic() < deadline:
             time.sleep(0.02)
         p2.drop_up.clear()
-        back_at, back_wall = mission_t(), time.time()
+        back_at = mission_t()
         assert sim.wait(timeout=240) == 0, sim.stderr.read()[-3000:]
         for p in procs[1:]:
             p.wait(timeout=30)
@@ -110,15 +110,13 @@ def test_a_deaf_autopilot_and_new_limits_in_a_two_aircraft_mission(scenario_dir,
     rec = load_record(record, scenario)
     states = [(t, st) for t, a, st in rec.extra.agent_states if a == "uav2"]
     released = [t for t, st in states if st == "released"]
-    def mission_at(wall):  # the sim's mission time at a host time (realtime: GPS time = start + mission time)
-        return wall - p2.gps_offset_s - start
-
-    first = mission_at(next(t for t, m in p2.sent("COMMAND_LONG", dropped=True)))  # the first unanswered command
+    # the first unanswered command, in mission time (realtime: GPS time = start + mission time)
+    first = next(t for t, m in p2.sent("COMMAND_LONG", dropped=True, gps=True)) - start
     assert released and DROP_FROM <= first < released[0] <= first + 3.0, (first, states)
     again = [t for t, st in states if st == "planning" and t > released[0]]
-    assert again and again[0] <= mission_at(back_wall) + 3.0, states
+    assert again and again[0] <= back_at + 3.0, states
     print(f"uav2 released {released[0] - first:.2f} s after its first unanswered command, engaged again "
-          f"{again[0] - mission_at(back_wall):.2f} s after the drops ended")
+          f"{again[0] - back_at:.2f} s after the drops ended")
     log2 = [json.loads(x) for x in (logs / "uav2.jsonl").read_text().splitlines()]
     rel = next(e for e in log2 if e.get("event") == "released")
     assert "autopilot not acknowledging commands" in rel["note"], rel
@@ -138,8 +136,10 @@ def test_a_deaf_autopilot_and_new_limits_in_a_two_aircraft_mission(scenario_dir,
 
     # uav1: the new limits from the next replan on (replans every 2 s; the bridge reads within 1 s)
     after = limits_at + 2.0 + 2.0 + 0.5
-    rolls = [math.degrees(abs(quaternion_to_roll(m.q))) for t, m in p1.sent("SET_ATTITUDE_TARGET") if t > after]
-    speeds = [m.param2 for t, m in p1.sent("COMMAND_LONG") if t > after and m.command == M.MAV_CMD_DO_CHANGE_SPEED]
+    rolls = [math.degrees(abs(quaternion_to_roll(m.q))) for t, m in p1.sent("SET_ATTITUDE_TARGET", gps=True)
+             if t - start > after]
+    speeds = [m.param2 for t, m in p1.sent("COMMAND_LONG", gps=True)
+              if t - start > after and m.command == M.MAV_CMD_DO_CHANGE_SPEED]
     assert len(rolls) > 50 and max(rolls) <= 20.0 + 1e-3, max(rolls)
     assert speeds and max(speeds) <= 22.0 + 1e-6
     err1 = agent_err["uav1"].read_text()
