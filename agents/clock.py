@@ -40,6 +40,8 @@ class AgentNode(Protocol):
 
     def have_inputs(self, t_s: float) -> bool: ...
 
+    def fixes_between(self, after_seq: int, before_seq: int) -> int: ...
+
     def plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None: ...
 
     def publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None: ...
@@ -51,6 +53,9 @@ class Round:
     t_s: float
     round: int
     since: float  # wall time this round started waiting
+    fixes: int = 0  # round 0: the target fixes published since the previous tick, to be waited for
+    after_seq: int = -1  # ...whose seqs lie between the previous tick's and this one's
+    tick_seq: int = 0
 
 
 class Lockstep:
@@ -59,10 +64,12 @@ class Lockstep:
 
     def __init__(self) -> None:
         self.pending: Round | None = None  # the round to plan next, once its inputs are in
+        self.last_tick_seq = -1
 
     def on_tick(self, node: AgentNode, msg: TickMsg) -> None:
         if self.pending is None or msg.cycle > self.pending.cycle:
-            self.pending = Round(msg.cycle, msg.t_s, 0, time.monotonic())
+            self.pending = Round(msg.cycle, msg.t_s, 0, time.monotonic(), msg.fixes, self.last_tick_seq, msg.seq)
+            self.last_tick_seq = msg.seq
 
     def release(self) -> None:
         self.pending = None  # a released vehicle takes no part in the rounds
@@ -79,6 +86,14 @@ class Lockstep:
                             r.cycle, r.t_s, waited, node.state.t_s)
             else:
                 return
+        if r.fixes:  # the fixes published ahead of the tick: plans from the same fixes, however delivered
+            missing = r.fixes - node.fixes_between(r.after_seq, r.tick_seq)
+            if missing > 0 and waited < cfg.peer_wait_s:
+                return
+            if missing > 0:
+                log.warning("%s cycle %d: %d of the %d target fixes published before the tick not in after %.1f s; "
+                            "planning without them", cfg.vehicle_id, r.cycle, missing, r.fixes, waited)
+            r.fixes = 0
         step = node.scheme.round(cfg.team, cfg.position, r.round)
         waiting_for = node.peers.missing(step.waits_for, r.cycle, step.against)
         if waiting_for and waited < cfg.peer_wait_s:

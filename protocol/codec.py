@@ -233,7 +233,8 @@ OPTIONAL: dict[str, dict[str, Check]] = {"status": {"events": _events, "safe_loi
                                                      "refused": _refused, "commands": _refused},
                                           "plan": {"sent_unix_s": _float, "estimates": _estimates,
                                                    "estimate_cov": _estimate_cov, "gimbal": _gimbal, "aim": _aim},
-                                          "target": {"sigma_m": _float, "vel_sigma_m_s": _float}}
+                                          "target": {"sigma_m": _float, "vel_sigma_m_s": _float},
+                                          "tick": {"fixes": _int}}
 
 
 def _semantic(name: str, values: dict[str, Any]) -> None:

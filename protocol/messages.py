@@ -107,13 +107,16 @@ class TargetMsg:
 @dataclass(frozen=True, kw_only=True)
 class TickMsg:
     """Lockstep clock: the simulator is at a replan instant (cycle) and waits for plans.
-    `final` ends the mission."""
+    `final` ends the mission. `fixes`: the target fixes the simulator published since its
+    previous tick (their seqs lie between the two ticks'): the mesh may deliver a tick
+    before fixes published ahead of it, so a lockstep agent waits for them (bounded)."""
 
     sender: str
     seq: int
     t_s: float
     cycle: int
     final: bool = False
+    fixes: int = 0
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -82,6 +82,7 @@ class SimNode:
         self.clock = make_clock(cfg.clock, cfg.speed)
         self.fleet = make_fleet(cfg.link, scenario, cfg.fleet)
         self.fixes = TargetFixes(scenario, cfg.fixes)
+        self._fixes_told = 0  # fixes published before the last tick
         self.mission = Mission(scenario, self.fleet, self.fixes, self.fixes.cameras)
         self.world = self.mission.world
         self.stop_event = threading.Event()
@@ -142,7 +143,8 @@ class SimNode:
         self.seq = self.fixes.publish(w, self.transport, self.keys, self.seq)
 
     def publish_tick(self, cycle: int, final: bool = False) -> None:
-        msg = TickMsg(sender="sim", seq=self._next_seq(), t_s=self.world.t_s, cycle=cycle, final=final)
+        fixes, self._fixes_told = self.fixes.published - self._fixes_told, self.fixes.published
+        msg = TickMsg(sender="sim", seq=self._next_seq(), t_s=self.world.t_s, cycle=cycle, final=final, fixes=fixes)
         self.transport.publish(self.keys.tick(), encode(msg))
 
     # -- the clock's driver (sim.clock.Driver) ----------------------------------------

@@ -45,10 +45,12 @@ def test_launch_on_cameras_over_the_mesh_gives_the_runs_figures(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     launched = json.loads(out.read_text())
-    # The issue asks ±0.02 (lockstep); not met reliably: launches on camera detections differ from
-    # each other and from the run (0.949-0.979 against the run's 0.979 over seven launches; with
-    # truth fixes a launch is the run exactly); the cause is not found yet (README "What does
-    # not work yet"). This bounds the drift.
-    assert abs(launched["coverage"] - run["coverage"]) <= 0.05
+    # The issue asks ±0.02 (lockstep). Launches used to differ from each other and from the run
+    # (0.949-0.979 against 0.979): the mesh delivered some ticks before detections published
+    # ahead of them (seqs 45 after 47), so an agent planned without them. A tick now says how
+    # many fixes came before it and the agent waits for them: the launch is the run exactly.
+    for key in ("coverage", "overlap"):
+        assert launched[key] == run[key], key
+    assert launched["targets"]["tgt1"]["consistency"] == run["targets"]["tgt1"]["consistency"]
     assert launched["targets"]["tgt1"]["consistency"] >= 0.80  # 30 % of the detections lost
     assert launched["detections"]["lost"] > 0

@@ -65,6 +65,17 @@ def test_a_plan_carries_the_covariances_of_its_estimates():
             decode(msgpack.packb({**raw, "estimate_cov": bad}))
 
 
+def test_a_tick_says_how_many_fixes_came_before_it():
+    msg = replace(SAMPLES["tick"], fixes=12)
+    same(decode(encode(msg)), msg)
+    raw = msgpack.unpackb(encode(msg))
+    del raw["fixes"]  # a simulator from before the field (the golden file too): nothing to wait for
+    assert decode(msgpack.packb(raw)).fixes == 0
+    for bad in (-1, 1.5, "12", True, 1 << 62):
+        with pytest.raises(ProtocolError, match="fixes"):
+            decode(msgpack.packb({**raw, "fixes": bad}))
+
+
 def test_golden_files_cover_every_type():
     assert {p.stem.split("_", 1)[1] for p in GOLDEN.glob("v1_*.bin")} == set(SAMPLES)
 
