@@ -40,8 +40,6 @@ class AgentNode(Protocol):
 
     def have_inputs(self, t_s: float) -> bool: ...
 
-    def fixes_between(self, after_seq: int, before_seq: int) -> int: ...
-
     def plan_and_publish(self, t0_s: float, peers: list[Plan], cycle: int, round_: int) -> None: ...
 
     def publish_plan(self, plan: Plan, cycle: int, round_: int, fallback: bool = False) -> None: ...
@@ -87,7 +85,7 @@ class Lockstep:
             else:
                 return
         if r.fixes:  # the fixes published ahead of the tick: plans from the same fixes, however delivered
-            missing = r.fixes - node.fixes_between(r.after_seq, r.tick_seq)
+            missing = r.fixes - node.targets.fixes_between(r.after_seq, r.tick_seq)
             if missing > 0 and waited < cfg.peer_wait_s:
                 return
             if missing > 0:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections import deque
 
 import numpy as np
 
@@ -80,7 +79,6 @@ class AgentNode:
         self.clocks = ClockWatch(cfg.vehicle_id, self.log)  # do our peers' clocks agree with ours?
         self.envelope = EnvelopeWatch(cfg.vehicle_id, cfg.planner.limits, self.log)  # the autopilot's limits?
         self.finished = False
-        self.fix_seqs: deque[int] = deque(maxlen=4096)  # the seqs of the target fixes taken in, newest last
         self.own_plans: dict[tuple[int, int], Plan] = {}
         self._last_plan_bytes: bytes | None = None
         self._estimates: tuple[Estimates, Covariances] = ((), ())
@@ -126,10 +124,7 @@ class AgentNode:
             return True  # our own plan coming back, or a stranger's: ignored, not an error
         if isinstance(msg, TargetMsg):
             now = self.state.t_s if self.cfg.search and self.state else None  # camera: none from the future
-            taken = self.targets.add(msg.target, msg.to_fix(), now, self.cfg.replan_s + 1.0)
-            if taken:
-                self.fix_seqs.append(msg.seq)
-            return taken
+            return self.targets.add(msg.target, msg.to_fix(), now, self.cfg.replan_s + 1.0, seq=msg.seq)
         if isinstance(msg, StatusMsg):
             now = self.state.t_s if self.state is not None else 0.0
             if self.peers.set_released(msg.sender, msg.state == "released", now):
@@ -246,10 +241,6 @@ class AgentNode:
         if self._last_plan is not None:
             flown[self.cfg.vehicle_id] = self._last_plan
         return self.watch.pull(t0_s, tracks, cycle, flown, [self.cfg.vehicle_id, *sorted(self.peers.alive)])
-
-    def fixes_between(self, after_seq: int, before_seq: int) -> int:
-        """How many of the target fixes taken in have a seq between the two (a tick's count)."""
-        return sum(after_seq < s < before_seq for s in self.fix_seqs)
 
     def have_inputs(self, t_s: float) -> bool:
         """A state for the tick (stamped within the tolerance: telemetry is stamped when sent), all estimates."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import deque
 from collections.abc import Sequence
 
 from cloverleaf.kernel.eventlog import EventLog
@@ -40,14 +41,21 @@ class TargetBook:
         self.pending: list[tuple[str, Fix]] = []
         self.arrived: dict[tuple[str, int], float] = {}  # (target, aircraft): when it reached the cue
         self.handed_over_s: float | None = None  # when a target last went from searched for to tracked
+        self.seqs: deque[int] = deque(maxlen=4096)  # the message seqs of the fixes taken in, newest last
 
-    def add(self, target: str, fix: Fix, now_s: float | None = None, ahead_s: float = 1.0) -> bool:
+    def fixes_between(self, after_seq: int, before_seq: int) -> int:
+        """How many fixes taken in have a message seq between the two (what a tick announced)."""
+        return sum(after_seq < s < before_seq for s in self.seqs)
+
+    def add(self, target: str, fix: Fix, now_s: float | None = None, ahead_s: float = 1.0, seq: int = -1) -> bool:
         """Apply a fix; False for a target this mission does not have. A fix stamped more
         than `ahead_s` after `now_s` (when given: the last state's time, which in lockstep is
-        the last cycle's) is from no clock of this mission: counted and dropped."""
+        the last cycle's) is from no clock of this mission: counted and dropped. `seq`: its
+        message's, kept for `fixes_between`."""
         f = self.filters.get(target)
         if f is None:
             return False
+        self.seqs.append(seq)
         if now_s is not None and fix.t_s > now_s + ahead_s:
             self.future += 1
             return True
