@@ -226,13 +226,16 @@ class SimNode:
         self.clock.fly(self.mission, self, progress)
         mission_wall = time.perf_counter() - start
         self.publish_tick(0, final=True)
+        # the agents in the team at the end: one that leaves at once may be seen gone before its
+        # final status comes (the mesh does not order a token's loss after its last message)
+        at_end = self.agents.expected()
         deadline = time.monotonic() + self.cfg.final_status_timeout_s
         while time.monotonic() < deadline:
             self._drain(0.02)
-            if self.agents.all_final():
+            if self.agents.all_final(at_end):
                 break
         else:
-            late = [v for v in self.agents.expected() if getattr(self.agents.status.get(v), "state", None) != "final"]
+            late = [v for v in at_end if getattr(self.agents.status.get(v), "state", None) != "final"]
             log.warning("no final status within %.0f s from %s", self.cfg.final_status_timeout_s, ", ".join(late))
         record = self.mission.finish(self.agents.solve_stats(), mission_wall)
         self.fleet.close()

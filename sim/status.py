@@ -75,8 +75,10 @@ class TeamStatus:
     def not_ready(self, late: set[str]) -> list[str]:
         return [v for v in self.team if v not in late and v not in self.ready]
 
-    def all_final(self) -> bool:
-        return all(self.status.get(v) is not None and self.status[v].state == "final" for v in self.expected())
+    def all_final(self, among: list[str] | None = None) -> bool:
+        """Has every expected agent (or every one `among`) sent its final status?"""
+        return all(self.status.get(v) is not None and self.status[v].state == "final"
+                   for v in (self.expected() if among is None else among))
 
     def dropped_messages(self) -> dict[str, int | None]:
         return {v: (self.status[v].dropped_messages if v in self.status else None) for v in self.team}

@@ -45,9 +45,10 @@ def test_an_agent_started_20_s_before_its_router_joins_and_flies(scenario_dir, t
         with err.open("w") as f:
             agent = subprocess.Popen([*CLI, "agent", "--id", "uav1", str(scenario), *common], stderr=f)
         procs.append(agent)
-        started = time.monotonic()
         assert wait_for_text(err, f"uav1: no Zenoh router at {ep} yet (connection refused)", agent)
-        time.sleep(max(0.0, 20.0 - (time.monotonic() - started)))
+        # 20 s from its first try, not from its start: a busy machine takes seconds to start it,
+        # and the try that says "every 10 s" comes 15 s after the first
+        time.sleep(20.0)
         assert agent.poll() is None  # still waiting, 20 s on
         router = subprocess.Popen([*CLI, "router", "--listen", ep], stdout=subprocess.PIPE, text=True)
         procs.append(router)
